@@ -38,6 +38,10 @@ def make_runner(tmp_path, env: dict, overrides=(), drop=()) -> GraphRunner:
     graph = GraphDescription.load(FAST_GRAPH, [o for o in ov
                                                if o.split(".")[0] not in drop])
     graph.nodes = [n for n in graph.nodes if n.name not in drop]
+    if "recorder" in drop:       # nobody publishes the recorder's ready flag
+        for n in graph.nodes:
+            if n.name == "sim":
+                n.params.pop("startup_ready_topics", None)
     return GraphRunner(graph, log_dir=tmp_path / "logs", echo=None, env=env)
 
 
@@ -116,20 +120,61 @@ def count_from_output(lines, pattern):
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
-def retry_once_on_assertion(test):
-    """Run a graph system test a second time (in a fresh folder) if its first run
-    fails an assertion. The graph tests lose early messages to DDS discovery races
-    when the 2 cores are busy (seen in fresh-clone CI runs, see the issue notes);
-    a second failure fails the test."""
-    import functools
+#: The recorder's required publishers in an open-loop graph (no estimator, no
+#: controller): the sim's topics and the test's own command publisher.
+OPEN_LOOP_REQUIRED = ("/hasel/measurement", "/hasel/sim/ground_truth", "/hasel/output/status",
+                      "/hasel/voltage_command")
 
-    @functools.wraps(test)
-    def wrapper(tmp_path, *args, **kwargs):
-        try:
-            return test(tmp_path, *args, **kwargs)
-        except AssertionError as first:
-            print(f"graph test failed once, retrying in a fresh folder: {first}")
-            retry = tmp_path / "retry"
-            retry.mkdir()
-            return test(retry, *args, **kwargs)
-    return wrapper
+
+def open_loop_runner(tmp_path, env: dict, overrides=()) -> GraphRunner:
+    """The fast graph without estimator and controller: the test drives the sim open
+    loop (:func:`open_loop_player`); the recorder gates on the sim's topics and the
+    player's commands. The sim waits for the recorder's two subscriptions it publishes
+    to and for the recorder's ready flag."""
+    import json
+
+    ov = ["sim.startup_subscribers=" + json.dumps(["/hasel/measurement=2",
+                                                    "/hasel/sim/ground_truth=1",
+                                                    "/hasel/output/status=1", "/clock=1"]),
+          "recorder.require_publishers=" + json.dumps(list(OPEN_LOOP_REQUIRED))]
+    return make_runner(tmp_path, env, overrides=ov + list(overrides),
+                       drop=("estimator", "controller"))
+
+
+def open_loop_player(node, profile, period_s: float = 0.01):
+    """Answer the lock-step sim like a controller: on the first measurement of each
+    control slot publish ``profile(t)`` (V) with that measurement's stamp. Returns the
+    list of ``(t_s, voltage_v)`` sent."""
+    import math
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from hasel_interfaces.msg import RigMeasurement, VoltageCommand
+
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(VoltageCommand, "/hasel/voltage_command", qos)
+    sent, last_slot = [], [None]
+
+    def on_meas(m):
+        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        slot = math.floor(t / period_s + 1e-6)
+        if slot == last_slot[0]:
+            return
+        last_slot[0] = slot
+        c = VoltageCommand()
+        c.header.stamp = m.header.stamp
+        c.measurement_stamp = m.header.stamp
+        c.voltage_v = float(profile(t))
+        pub.publish(c)
+        sent.append((t, c.voltage_v))
+
+    node.create_subscription(RigMeasurement, "/hasel/measurement", on_meas, qos)
+    return sent
+
+
+def spin_until_done(runner: GraphRunner, ex, timeout_s: float) -> str:
+    """Spin the test's executor until the graph ends (or ``timeout_s``)."""
+    deadline = time.monotonic() + timeout_s
+    while runner.poll() is None and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    return runner.poll() or f"graph still running after {timeout_s:g} s"

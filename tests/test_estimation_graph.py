@@ -8,7 +8,7 @@ and the estimator's tip must follow the ground truth.
 """
 from __future__ import annotations
 
-from graph_helpers import FAST_GRAPH, TEST_OVERRIDES, call_service, dump_logs, read_bag, sim_time_node, retry_once_on_assertion
+from graph_helpers import FAST_GRAPH, TEST_OVERRIDES, call_service, dump_logs, read_bag, sim_time_node
 from ros_helpers import ros_context
 
 from hasel_bringup.runner import GraphDescription, GraphRunner
@@ -22,7 +22,6 @@ def _stamp_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-@retry_once_on_assertion
 def test_graph_with_estimator_reaches_2cm(tmp_path, ros_env, ros_domain):
     from hasel_interfaces.srv import SetTipPosition
 

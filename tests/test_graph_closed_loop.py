@@ -15,7 +15,7 @@ import math
 
 import yaml
 
-from graph_helpers import (retry_once_on_assertion, call_service, count_from_output, dump_logs, make_runner, read_bag,
+from graph_helpers import (call_service, count_from_output, dump_logs, make_runner, read_bag,
                            sim_time_node)
 from ros_helpers import ros_context
 
@@ -29,7 +29,6 @@ def _stamp_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-@retry_once_on_assertion
 def test_graph_reaches_2cm_and_records_everything(tmp_path, ros_env, ros_domain):
     from hasel_interfaces.msg import Disturbance
     from hasel_interfaces.srv import SetTipPosition

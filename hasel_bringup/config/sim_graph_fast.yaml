@@ -9,7 +9,12 @@ use_sim_time: true
 nodes:
   - name: recorder               # first, so it sees every message
     exe: hasel_recorder
-    params: {output_dir: out/bags}
+    params:
+      output_dir: out/bags
+      # /hasel/recorder/ready turns true once each of these has a matched publisher
+      require_publishers: ["/hasel/measurement", "/hasel/sim/ground_truth",
+                           "/hasel/output/status", "/hasel/voltage_command",
+                           "/hasel/state_estimate", "/hasel/controller/status"]
     ready: "hasel_recorder READY"
     stop_last: true
   - name: sim
@@ -21,6 +26,8 @@ nodes:
       # start sim time only once recorder, estimator and controller are matched
       startup_subscribers: ["/hasel/measurement=1", "/hasel/sim/ground_truth=2",
                             "/hasel/output/status=1", "/clock=3"]
+      # ... and the recorder has matched every publisher it must record (its ready flag)
+      startup_ready_topics: ["/hasel/recorder/ready"]
     clock_source: true
     ready: "hasel_sim READY"
     ends_graph: true             # exits by itself only with duration_s > 0 (or on an error)

@@ -106,7 +106,10 @@ def run_open_loop(args, run_dir: Path) -> Path:
 
     graph = _graph(args, run_dir, "open_loop", drop=("estimator", "controller"), sim_extra=[
         'sim.startup_subscribers=["/hasel/measurement=2", "/hasel/sim/ground_truth=1", '
-        '"/clock=2"]'])
+        '"/clock=2"]',
+        # no estimator and no controller: the player (this process) publishes the commands
+        'recorder.require_publishers=["/hasel/measurement", "/hasel/sim/ground_truth", '
+        '"/hasel/output/status", "/hasel/voltage_command"]'])
     runner = GraphRunner(graph, log_dir=run_dir / "logs_open_loop", echo=None)
     profile = open_loop_profile(args.open_loop_s)
     period = 1.0 / args.control_rate_hz

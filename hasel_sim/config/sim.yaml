@@ -2,7 +2,7 @@
 #   hasel_sim --ros-args --params-file hasel_sim/config/sim.yaml
 # The node declares the same defaults (tests check that the two agree); the
 # sensor defaults and their reasons are in docs/graph.md.
-# extensions and startup_subscribers (string lists) are not listed: an empty YAML list has no type.
+# extensions, startup_subscribers and startup_ready_topics (string lists) are not listed: an empty YAML list has no type.
 #   e.g. -p 'extensions:=[name]' -p 'extension_params:={name: {k: 1.0}}'
 hasel_sim:
   ros__parameters:
@@ -12,7 +12,7 @@ hasel_sim:
     publish_clock: false                # publish /clock (sim time) and stamp with sim time; forced on when real_time_factor != 1
     lockstep_period_s: 0.002            # lock-step mode: sim time advanced between waits for the controller (= its period), s
     lockstep_timeout_s: 0.2             # lock-step mode: longest wall-time wait for a command, s
-    startup_wait_s: 10.0                # lock-step mode: wait this long (wall) for a publisher on /hasel/voltage_command before sim time starts, s
+    startup_wait_s: 10.0                # lock-step mode: longest wall-time wait for the startup conditions (command publisher, startup_subscribers, startup_ready_topics), then start anyway (logged), s
     startup_settle_s: 1.0               # lock-step mode: settle time after the startup conditions hold, s (0.3 lost the first commands in the bag once on a loaded CI run)
     duration_s: 0.0                     # stop and exit after this much sim time, s; 0 = run until stopped
     status_rate_hz: 20.0                # OutputStatus rate (sim time), Hz; also on every change

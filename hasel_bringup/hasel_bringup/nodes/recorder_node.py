@@ -12,7 +12,19 @@ SIGTERM it drains the queue, closes the bag (metadata.yaml) and prints::
 Parameters: ``topics`` (string list; ``/name`` for a known graph topic or
 ``/name=pkg/msg/Type``; default: every topic of docs/architecture.md),
 ``output_dir`` (default ``out/bags``), ``bag_name`` (default
-``hasel_<date>_<time>``), ``queue_depth`` (DDS history per subscription).
+``hasel_<date>_<time>``), ``queue_depth`` (DDS history per subscription),
+``require_publishers`` and ``ready_topic`` (below).
+
+Ready gate: with ``require_publishers`` (recorded topics), the recorder
+publishes ``std_msgs/Bool`` on ``ready_topic`` (default
+``/hasel/recorder/ready``; reliable, transient local, depth 1, so a late
+subscriber still gets it): ``false`` at start, ``true`` once each of those
+subscriptions has matched at least one publisher (checked on every "matched"
+event and every ``match_check_period_s`` of wall time), and prints
+``recorder: MATCHED ...``. The lock-step sim waits for it
+(``startup_ready_topics``) before sim time starts, so nothing the graph
+publishes from t = 0 on is missed. Without ``require_publishers`` it
+publishes ``true`` at once.
 
 Run::
 
@@ -26,12 +38,16 @@ import sys
 import time
 
 import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool
 
 from ..bag_writer import BagWriter
 from ..graph_topics import DEFAULT_RECORDED, resolve_topics
+from hasel_sim.nodes.ready import READY_QOS, RECORDER_READY_TOPIC
 from hasel_sim.nodes.ros_params import declare_table
 
 PARAMETERS = {
@@ -42,6 +58,13 @@ PARAMETERS = {
     "queue_depth": (1000, "DDS history depth per subscription (keep-last)", (1, 100000), True),
     "report_period_s": (5.0, "log the message counts this often (wall), s; 0 = never",
                         (0.0, 3600.0), True),
+    "require_publishers": (list, "recorded topics that must each have >= 1 matched publisher "
+                           "before ready_topic says true (the lock-step sim waits for it); "
+                           "empty = ready at once", None, True),
+    "ready_topic": (RECORDER_READY_TOPIC, "std_msgs/Bool, transient local: false until every "
+                    "require_publishers subscription is matched, then true", None, True),
+    "match_check_period_s": (0.05, "how often (wall) the matched publishers are counted until "
+                             "ready, s", (0.001, 10.0), True),
 }
 
 
@@ -61,19 +84,56 @@ class RecorderNode(Node):
         name = self.p["bag_name"] or time.strftime("hasel_%Y%m%d_%H%M%S")
         self.bag_path = os.path.abspath(os.path.join(self.p["output_dir"], name))
         self.writer = BagWriter(self.bag_path, topics)
+        required = [str(t).strip() for t in self.p["require_publishers"] if str(t).strip()]
+        unknown = sorted(set(required) - set(topics))
+        if unknown:
+            raise ValueError(f"require_publishers {unknown} are not recorded topics "
+                             f"({sorted(topics)})")
         depth = int(self.p["queue_depth"])
+        self.subs = {}
         for topic, msgtype in topics.items():
             qos = QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL
                                          if topic == "/hasel/output/status"
                                          else DurabilityPolicy.VOLATILE))
-            self.create_subscription(_import_type(msgtype), topic, self._callback(topic), qos,
-                                     raw=True)
+            self.subs[topic] = self.create_subscription(
+                _import_type(msgtype), topic, self._callback(topic), qos, raw=True,
+                event_callbacks=(SubscriptionEventCallbacks(
+                    matched=lambda _info: self._check_ready()) if topic in required else None))
+        self.required = required
+        self.ready = False
+        self._t0 = time.monotonic()
+        self.pub_ready = self.create_publisher(Bool, self.p["ready_topic"], READY_QOS)
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
         print(f"recorder: BAG {self.bag_path}", flush=True)
+        # wall-clock timers: under use_sim_time, sim time does not run before the sim starts
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._match_timer = None
+        if not self._check_ready():
+            self.pub_ready.publish(Bool(data=False))
+            self._match_timer = self.create_timer(self.p["match_check_period_s"],
+                                                  self._check_ready, clock=wall)
         if self.p["report_period_s"] > 0:
-            self.create_timer(self.p["report_period_s"], self._report)
+            self.create_timer(self.p["report_period_s"], self._report, clock=wall)
+
+    def unmatched(self) -> list:
+        """Required topics without a matched publisher."""
+        return [t for t in self.required if self.subs[t].get_publisher_count() < 1]
+
+    def _check_ready(self) -> bool:
+        if self.ready:
+            return True
+        if self.unmatched():
+            return False
+        self.ready = True
+        self.pub_ready.publish(Bool(data=True))
+        if getattr(self, "_match_timer", None) is not None:
+            self._match_timer.cancel()
+        if self.required:
+            print(f"recorder: MATCHED {len(self.required)} required topic(s) after "
+                  f"{time.monotonic() - self._t0:.2f} s: {', '.join(self.required)}", flush=True)
+        return True
 
     def _callback(self, topic: str):
         clock = self.get_clock()
@@ -85,8 +145,9 @@ class RecorderNode(Node):
 
     def _report(self) -> None:
         total = sum(self.writer.stats.received.values())
+        waiting = "" if self.ready else f"; waiting for publishers on {self.unmatched()}"
         self.get_logger().info(f"{total} messages received, writer queue max "
-                               f"{self.writer.stats.max_queue}")
+                               f"{self.writer.stats.max_queue}{waiting}")
 
     def finish(self) -> dict:
         counts = self.writer.close()

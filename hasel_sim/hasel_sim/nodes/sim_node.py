@@ -26,8 +26,11 @@ Time (see ``docs/graph.md``):
   publishing measurement, ground truth and ``/clock`` at every sensor tick.
   The loop is thus the sampled loop of the paper: U(t_k) = law(x(t_k)), held
   over [t_k, t_k+1]. After a timed-out wait (no controller) it runs on
-  without waiting until a command arrives again; the guard's watchdog, on sim
-  time, then ramps the output to 0 V exactly as on the rig.
+  without waiting until any new command arrives, then waits again; the
+  guard's watchdog, on sim time, meanwhile ramps the output to 0 V exactly as
+  on the rig. Before sim time starts it waits (at most ``startup_wait_s``)
+  for a matched command publisher, ``startup_subscribers`` and the ready flags
+  of ``startup_ready_topics`` (the recorder's; see docs/graph.md).
 
 Run::
 
@@ -45,6 +48,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from hasel_driver.safety import GuardConfig
@@ -54,6 +58,7 @@ from hasel_interfaces.msg import (Disturbance, OutputStatus, RigMeasurement, Sta
 from ..plant_factory import build_model, build_parameters
 from ..sensor_model import SensorConfig
 from ..sim_core import SimRig
+from .ready import READY_QOS
 from .ros_params import declare_table
 
 from hasel_driver.nodes.rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC,  # noqa: F401
@@ -79,12 +84,18 @@ PARAMETERS = {
                           "controller (= its period), s", (1e-4, 1.0), True),
     "lockstep_timeout_s": (0.2, "lock-step mode: longest wall-time wait for a command, s",
                            (0.0, 60.0), True),
-    "startup_wait_s": (10.0, "lock-step mode: wait this long (wall) for a publisher on "
-                       "/hasel/voltage_command before sim time starts, s", (0.0, 600.0), True),
+    "startup_wait_s": (10.0, "lock-step mode: wait at most this long (wall) for the startup "
+                       "conditions (a publisher on /hasel/voltage_command, "
+                       "startup_subscribers, startup_ready_topics) before sim time starts, "
+                       "then start anyway and log what is missing, s", (0.0, 600.0), True),
     "startup_subscribers": (list, "lock-step mode: also wait (within startup_wait_s) until "
                             "these of the sim's topics have that many subscribers, "
                             "'topic=count' (e.g. '/hasel/sim/ground_truth=2', '/clock=3')",
                             None, True),
+    "startup_ready_topics": (list, "lock-step mode: also wait (within startup_wait_s) until "
+                             "the latest std_msgs/Bool on each of these transient-local topics "
+                             "is true (e.g. the recorder's '/hasel/recorder/ready': every "
+                             "recorded publisher matched)", None, True),
     "startup_settle_s": (1.0, "lock-step mode: wait this long (wall) after the startup "
                          "conditions hold, for discovery to settle, s", (0.0, 60.0), True),
     "duration_s": (0.0, "stop and exit after this much sim time, s; 0 = run until stopped",
@@ -211,12 +222,23 @@ class SimNode(Node):
         self.pub_status = self.create_publisher(OutputStatus, STATUS_TOPIC, STATUS_QOS)
         self.pub_clock = (self.create_publisher(Clock, "/clock", CLOCK_QOS)
                           if self.sim_stamps else None)
-        self.create_subscription(VoltageCommand, COMMAND_TOPIC, self._on_command, COMMAND_QOS)
+        self.sub_cmd = self.create_subscription(VoltageCommand, COMMAND_TOPIC, self._on_command,
+                                                COMMAND_QOS)
         self.create_subscription(Disturbance, DISTURBANCE_TOPIC, self._on_disturbance,
                                  DISTURBANCE_QOS)
         self.create_service(Trigger, ARM_SERVICE, self._on_arm)
         self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, RESET_SERVICE, self._on_reset)
+        #: latest flag on each startup_ready_topics entry (None: nothing received yet)
+        self.ready_flags = {}
+        if self.lockstep:
+            for topic in self.p["startup_ready_topics"]:
+                topic = str(topic).strip()
+                if not topic.startswith("/"):
+                    raise ValueError(f"startup_ready_topics entry {topic!r} must be an "
+                                     "absolute topic name")
+                self.ready_flags[topic] = None
+                self.create_subscription(Bool, topic, self._ready_callback(topic), READY_QOS)
         mode = ("lock-step (as fast as possible)" if self.lockstep else
                 f"{self.rtf:g} x real time" + (" with /clock" if self.sim_stamps else ""))
         exts = ", ".join(e.describe() for e in model.extensions) if getattr(
@@ -267,6 +289,11 @@ class SimNode(Node):
                 return SetParametersResult(successful=False, reason=msg)
         self.p.update(changes)
         return SetParametersResult(successful=True)
+
+    def _ready_callback(self, topic):
+        def cb(msg) -> None:
+            self.ready_flags[topic] = bool(msg.data)
+        return cb
 
     # ------------------------------------------------------------ inputs
     def _on_command(self, msg) -> None:
@@ -424,10 +451,14 @@ class SimNode(Node):
             wanted[topic] = int(count)
 
         def missing():
-            out = [f"{COMMAND_TOPIC} publisher"] if self.count_publishers(COMMAND_TOPIC) == 0 \
-                else []
+            # matched to our subscription (not only seen in the graph): an answer to the
+            # sample at t = 0 sent before the match would be lost
+            out = ([f"{COMMAND_TOPIC} matched publisher"]
+                   if self.sub_cmd.get_publisher_count() == 0 else [])
             out += [f"{t} subscribers {pubs[t].get_subscription_count()}/{n}"
                     for t, n in wanted.items() if pubs[t].get_subscription_count() < n]
+            out += [f"{t} = {'nothing received' if v is None else v}"
+                    for t, v in self.ready_flags.items() if v is not True]
             return out
 
         t_start = time.monotonic()
@@ -448,6 +479,7 @@ class SimNode(Node):
         wall0 = time.monotonic()
         duration = self.p["duration_s"]
         first = True
+        cmds_seen = self._cmd_count
         while rclpy.ok(context=self.context):
             if duration and self.rig.time_s >= duration - 1e-9:
                 break
@@ -464,15 +496,21 @@ class SimNode(Node):
                 if left <= 0:
                     break
                 executor.spin_once(timeout_sec=left)
+            executor.spin_once(timeout_sec=0.0)   # services, disturbances
             got = self._last_cmd_stamp_s >= t_end - 0.5 * self.period_s
+            # running on: any new command means a command source is back (it cannot
+            # answer the newest sample of a sim that does not wait): wait again
+            back = got or self._cmd_count > cmds_seen
+            cmds_seen = self._cmd_count
             if waiting and not got:
                 self.get_logger().warning(
                     f"lock-step: no command for t = {t_end:.3f} s within {timeout * 1e3:g} ms; "
                     "running on without waiting until commands come back")
-            elif not waiting and got:
-                self.get_logger().info(f"lock-step: commands back at t = {t_end:.3f} s")
-            waiting = got
-            executor.spin_once(timeout_sec=0.0)   # services, disturbances
+                waiting = False
+            elif not waiting and back:
+                self.get_logger().info(f"lock-step: commands back at t = {t_end:.3f} s; "
+                                       "waiting for them again")
+                waiting = True
         wall = time.monotonic() - wall0
         self.get_logger().info(f"lock-step done: {self.rig.time_s:.3f} s sim in {wall:.2f} s "
                                f"wall ({self.rig.time_s / max(wall, 1e-9):.2f} x real time)")
