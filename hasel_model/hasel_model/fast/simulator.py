@@ -1,0 +1,245 @@
+"""The fast path's Python face: :class:`FastSimulator` (see :mod:`.kernel` for the method).
+
+>>> sim = FastSimulator(HaselParameters.default(4))
+>>> run = sim.simulate(np.arange(0, 10.001, 1e-3), voltage=8862.0)   # 10 s step
+>>> run.tip_m[-1]
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConvergenceError, InputError
+from ..parameters import HaselParameters
+from . import kernel
+from .arrays import STATE_ROWS, base_array, curve_table, element_array
+
+#: default relative tolerance; with the row scales below it keeps the tip within
+#: ~0.1 um of a tight Radau solution of the full model (tests/benchmarks check it).
+DEFAULT_RTOL = 1e-6
+
+
+@dataclass
+class FastRun:
+    """Samples of a fast-path run at the requested times.
+
+    Attributes
+    ----------
+    t_s : (N,) times, s
+    states : (N, 5, n) rows ``STATE_ROWS`` per subsystem
+    l_p : (N, n) l_p = f(theta) on the invariant curve, m
+    tip_m : (N,) tip position, m
+    stats : dict of integrator counters (steps, rejected, jacobians, rhs)
+    """
+
+    t_s: np.ndarray
+    states: np.ndarray
+    l_p: np.ndarray
+    tip_m: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+    def row(self, name: str) -> np.ndarray:
+        """(N, n) samples of one state row (``"theta"``, ``"p"``, ...) or of ``"l_p"``."""
+        if name == "l_p":
+            return self.l_p
+        return self.states[:, STATE_ROWS.index(name), :]
+
+
+def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
+    """ZOH knots (tu, u, du, brk) of the inputs over [t0, t1].
+
+    ``voltage`` may be a number, or ``(t_s, v)`` samples held from each time
+    (zero-order hold), or any hasel_model.inputs Signal / callable, sampled
+    at 10 kHz over the span (held between samples).
+    """
+    def as_knots(sig, name):
+        if sig is None:
+            return np.array([t0]), np.array([0.0])
+        if isinstance(sig, tuple) and len(sig) == 2:
+            ts = np.asarray(sig[0], float)
+            vs = np.asarray(sig[1], float)
+            if ts.ndim != 1 or ts.shape != vs.shape or ts.size == 0:
+                raise InputError(f"{name} samples must be two 1-D arrays of one length, got "
+                                 f"{ts.shape} and {vs.shape}")
+            if not (np.all(np.isfinite(ts)) and np.all(np.isfinite(vs))):
+                raise InputError(f"{name} samples contain NaN or inf")
+            if np.any(np.diff(ts) <= 0):
+                raise InputError(f"{name} sample times must increase strictly")
+            return ts, vs
+        if np.isscalar(sig):
+            v = float(sig)
+            if not np.isfinite(v):
+                raise InputError(f"{name} must be finite, got {sig!r}")
+            return np.array([t0]), np.array([v])
+        from ..inputs import as_signal
+        s = as_signal(sig)
+        ts = np.arange(t0, t1, 1e-4)
+        vs = np.array([s.mean(a, a + 1e-4) for a in ts])
+        if not np.all(np.isfinite(vs)):
+            raise InputError(f"{name} signal gives NaN or inf on [{t0}, {t1}]")
+        return ts, vs
+
+    tv, vv = as_knots(voltage, "voltage")
+    tdu, vdu = as_knots(d_u, "d_u")
+    tda, vda = as_knots(d_a, "d_a")
+    tu = np.unique(np.concatenate([tv, tdu, tda]))
+
+    def hold(ts, vs):
+        idx = np.searchsorted(ts, tu, side="right") - 1
+        return vs[np.maximum(idx, 0)]
+
+    u = hold(tv, vv) + hold(tda, vda)
+    du = hold(tdu, vdu)
+    jumps = np.abs(np.diff(u, prepend=u[0])) > jump_v
+    jumps |= np.diff(du, prepend=du[0]) != 0
+    jumps[0] = False
+    return tu, u, du, jumps
+
+
+class FastSimulator:
+    """Fast simulation of the base model plus the elements the kernel knows.
+
+    Parameters
+    ----------
+    params : HaselParameters
+    elements : dict, optional
+        ``{"element.param": value}`` (see :data:`hasel_model.fast.ELEMENT_SLOTS`).
+    rtol : float
+        Relative tolerance of the local error (default :data:`DEFAULT_RTOL`).
+    h_max_s : float
+        Largest step, s.
+    jump_v : float
+        Voltage changes between consecutive knots larger than this are
+        breakpoints (never stepped across), V.
+    """
+
+    def __init__(self, params: HaselParameters, elements: dict | None = None,
+                 rtol: float = DEFAULT_RTOL, h_max_s: float = 0.05, jump_v: float = 20.0):
+        if not isinstance(params, HaselParameters):
+            raise TypeError(f"params must be HaselParameters, got {type(params).__name__}")
+        for name, v, lo in (("rtol", rtol, 1e-13), ("h_max_s", h_max_s, 1e-9),
+                            ("jump_v", jump_v, 0.0)):
+            if not (np.isfinite(v) and v >= lo):
+                raise InputError(f"{name} must be finite and >= {lo:g}, got {v!r}")
+        self.params = params
+        self.n = params.n
+        self.elements = dict(elements or {})
+        self.E = element_array(self.elements)
+        self.B = base_array(params, self.elements)
+        self.g = float(params.g)
+        self.CT, self.LPT, self.DLT = curve_table(params)
+        self.rtol = float(rtol)
+        self.h_max_s = float(h_max_s)
+        self.jump_v = float(jump_v)
+        self.h_init_s = 1e-5
+        M = self.B[-1]
+        # typical magnitudes of the rows: theta, p (M * 1 rad/s), phi (L * 1 kV / (R + r_L)),
+        # creep deflection, retained charge
+        self.scale = np.array([0.1, float(np.min(M)) * 1.0,
+                               float(np.min(params.L)) * 1e3 / float(np.max(params.R + params.r_L)),
+                               0.1, 1e-7])
+        self.atol = self.rtol * self.scale
+        self._h_next = 0.0
+
+    # ------------------------------------------------------------------ states
+    def rest(self) -> np.ndarray:
+        """(5, n) state at rest: straight, still, uncharged (l_p = f(0) = L_p)."""
+        return np.zeros((5, self.n))
+
+    def l_p(self, theta) -> np.ndarray:
+        """l_p = f(theta) on the invariant curve, per subsystem, m."""
+        th = np.asarray(theta, dtype=float)
+        flat = np.ascontiguousarray(th.reshape(-1, self.n))
+        out = np.empty(flat.shape)
+        kernel.curve_batch(flat, self.CT, self.LPT, self.DLT, out)
+        return out.reshape(th.shape)
+
+    def from_full(self, model, x) -> np.ndarray:
+        """The fast-path state of a full HaselModel state (base blocks; l_p and Q dropped)."""
+        s = model.split(np.asarray(x, dtype=float))
+        out = self.rest()
+        out[0], out[1], out[2] = s["theta"], s["p"], s["phi"]
+        return out
+
+    def to_full(self, model, x, voltage_v: float) -> np.ndarray:
+        """The full HaselModel state [theta, l_p, p, phi, Q] of a fast-path state (base model)."""
+        x = self.check_state(x)
+        _, aux = self.derivative(x, voltage_v)
+        lp = aux[3]
+        Q = model.geometry.capacitance(x[0], lp) * aux[1]
+        return model.layout.join({"theta": x[0], "l_p": lp, "p": x[1], "phi": x[2], "Q": Q})
+
+    def check_state(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (5, self.n):
+            raise InputError(f"a fast-path state has shape (5, n={self.n}), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise InputError("state contains NaN or inf")
+        return np.ascontiguousarray(x)
+
+    def derivative(self, x, voltage_v: float, d_u: float = 0.0):
+        """(dx/dt (5, n), aux (4, n) = node voltage, capacitor voltage, ga, l_p)."""
+        out = np.empty((5, self.n))
+        aux = np.empty((4, self.n))
+        kernel.rhs(self.check_state(x), float(voltage_v), float(d_u), self.B, self.E, self.g,
+                   self.CT, self.LPT, self.DLT, out, aux)
+        return out, aux
+
+    def tip_m(self, x) -> float:
+        return float(kernel.tip(np.ascontiguousarray(np.asarray(x)[0], dtype=float), self.B[15]))
+
+    def current_a(self, x, voltage_v: float) -> float:
+        """The PH output y = sum_i ga_i V_node,i / R_i (power-conjugate to U), A."""
+        _, aux = self.derivative(x, voltage_v)
+        return float(np.sum(aux[2] * aux[0] / self.B[7]))
+
+    def charge_c(self, x, voltage_v: float) -> np.ndarray:
+        """Q_i = C_i(theta, l_p) V_C,i, the charge the full model carries, C."""
+        from ..geometry import GeometryModel
+        _, aux = self.derivative(x, voltage_v)
+        return GeometryModel(self.params).capacitance(np.asarray(x)[0], aux[3]) * aux[1]
+
+    # -------------------------------------------------------------- simulation
+    def simulate(self, t_s, voltage, x0=None, d_u=None, d_a=None) -> FastRun:
+        """Run from ``x0`` (default rest) at ``t_s[0]``; sample at every ``t_s``.
+
+        ``voltage``, ``d_u`` and ``d_a``: a number, ``(t_s, values)`` zero-order-hold
+        samples, or a hasel_model.inputs Signal.
+        """
+        t = np.asarray(t_s, dtype=float)
+        if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise InputError("t_s must be a strictly increasing finite 1-D array of >= 2 times")
+        x = self.rest() if x0 is None else self.check_state(x0)
+        tu, u, du, brk = _knots(float(t[0]), float(t[-1]), voltage, d_u, d_a, self.jump_v)
+        X = np.empty((t.size, 5, self.n))
+        stats = np.zeros(7)
+        ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
+                              self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
+                              self.h_max_s, X, stats)
+        if not ok:
+            raise ConvergenceError(f"fast integrator: step size underflow at t = {stats[6]:.6g} s "
+                                   f"(state {X[max(0, int(np.searchsorted(t, stats[6])) - 1)].tolist()})")
+        theta = X[:, 0, :]
+        tips = np.sum(self.B[15] * np.sin(np.cumsum(theta, axis=1)), axis=1)
+        return FastRun(t_s=t, states=X, l_p=self.l_p(theta), tip_m=tips,
+                       stats={"steps": int(stats[1]), "rejected": int(stats[2]),
+                              "newton_failures": int(stats[3]), "jacobians": int(stats[4]),
+                              "rhs": int(stats[5])})
+
+    def advance(self, x, voltage_v: float, duration_s: float, d_u: float = 0.0) -> np.ndarray:
+        """The state after holding ``voltage_v`` and ``d_u`` for ``duration_s`` (stateful
+        step-size memory, for a plant stepped by a caller)."""
+        x = self.check_state(x)
+        t = np.array([0.0, float(duration_s)])
+        tu, u, du, brk = np.array([0.0]), np.array([float(voltage_v)]), np.array([float(d_u)]), \
+            np.array([False])
+        X = np.empty((2, 5, self.n))
+        stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0], dtype=float)
+        ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
+                              self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
+                              self.h_max_s, X, stats)
+        if not ok:
+            raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
+        self._h_next = float(stats[0])
+        return X[1].copy()
