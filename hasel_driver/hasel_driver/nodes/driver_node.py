@@ -28,13 +28,7 @@ import time
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import rclpy  # noqa: E402
-from rcl_interfaces.msg import (  # noqa: E402
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import (  # noqa: E402
@@ -49,7 +43,9 @@ from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand  #
 
 from ..backend import Backend, BackendError  # noqa: E402
 from ..modbus_daq import DaqConfig, ModbusDaqBackend  # noqa: E402
-from ..safety import GuardConfig, OutputGuard  # noqa: E402
+from ..safety import OutputGuard  # noqa: E402
+from .output_params import (GUARD_PARAMETERS, GUARD_PARAMS, declare_table,  # noqa: E402,F401
+                            guard_config_from)
 
 from .rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC, ESTOP_SERVICE,  # noqa: E402,F401
                          MEASUREMENT_QOS, MEASUREMENT_TOPIC, RESET_SERVICE, STATUS_QOS,
@@ -60,20 +56,7 @@ PARAMETERS = {
                 (1.0, 2000.0), True),
     "status_rate_hz": (20.0, "OutputStatus publish rate, Hz (also published on every change)",
                        (0.1, 1000.0), True),
-    "voltage_limit_v": (10_000.0, "absolute output voltage limit, V (<= amplifier_range_v)",
-                        (0.0, 100_000.0), False),
-    "amplifier_range_v": (10_000.0, "amplifier output range, V (Trek 610E: 10 kV)",
-                          (0.0, 100_000.0), False),
-    "slew_limit_v_per_s": (100_000.0, "configured slew-rate limit, V/s", (0.0, 1e9), False),
-    "current_limit_a": (2e-3, "amplifier current limit, A (Trek 610E: 2 mA); with "
-                        "load_capacitance_f it bounds the slew rate", (0.0, 1.0), False),
-    "load_capacitance_f": (10e-9, "actuator capacitance (upper bound), F", (0.0, 1e-3), False),
-    "watchdog_timeout_s": (0.05, "no valid command for longer than this -> ramp to 0 V and "
-                           "fault, s", (0.001, 10.0), False),
-    "discharge_ramp_v_per_s": (0.0, "ramp rate to 0 V on disarm/fault, V/s; 0 = the effective "
-                               "slew rate", (0.0, 1e9), False),
-    "single_publisher_only": (False, "reject commands while more than one publisher is seen on "
-                              "/hasel/voltage_command", None, False),
+    **GUARD_PARAMETERS,   # the output guard's (shared with the sim: output_params.py)
     "drop_commands_stamped_before_arm": (True, "ignore commands whose header stamp is older "
                                          "than the last arm (queued before arming); needs the "
                                          "command source on the same clock", None, False),
@@ -92,45 +75,12 @@ PARAMETERS = {
     "frame_id": ("hasel_rig", "frame_id of published headers", None, True),
 }
 
-GUARD_PARAMS = ("voltage_limit_v", "amplifier_range_v", "slew_limit_v_per_s", "current_limit_a",
-                "load_capacitance_f", "watchdog_timeout_s", "discharge_ramp_v_per_s",
-                "single_publisher_only")
-
-
-def guard_config_from(values: dict) -> GuardConfig:
-    """GuardConfig from parameter values (raises ValueError when inconsistent)."""
-    kw = {k: values[k] for k in GUARD_PARAMS}
-    if kw["discharge_ramp_v_per_s"] == 0.0:
-        kw["discharge_ramp_v_per_s"] = None
-    return GuardConfig(**kw)
-
-
-def _descriptor(name, default, description, rng, read_only):
-    d = ParameterDescriptor(name=name, description=description, read_only=read_only)
-    if isinstance(default, bool):
-        d.type = ParameterType.PARAMETER_BOOL
-    elif isinstance(default, int):
-        d.type = ParameterType.PARAMETER_INTEGER
-        if rng:
-            d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-    elif isinstance(default, float):
-        d.type = ParameterType.PARAMETER_DOUBLE
-        if rng:
-            d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1],
-                                                         step=0.0)]
-    else:
-        d.type = ParameterType.PARAMETER_STRING
-    return d
-
-
 class DriverNode(Node):
     """The driver node. ``backend`` overrides the Modbus backend (tests, other hardware)."""
 
     def __init__(self, backend: Backend | None = None, **kwargs):
         super().__init__("hasel_driver", **kwargs)
-        for name, (default, desc, rng, ro) in PARAMETERS.items():
-            self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
-        self.p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self.p = declare_table(self, PARAMETERS)
         self.guard = OutputGuard(guard_config_from(self.p))  # invalid config -> refuse to start
         self.add_on_set_parameters_callback(self._on_set_parameters)
 

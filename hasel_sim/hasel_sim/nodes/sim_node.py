@@ -51,7 +51,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from hasel_driver.safety import GuardConfig
+from hasel_driver.nodes.output_params import (GUARD_PARAMETERS, GUARD_PARAMS,  # noqa: F401
+                                              guard_config_from)
 from hasel_interfaces.msg import (Disturbance, OutputStatus, RigMeasurement, StateEstimate,
                                   VoltageCommand)
 
@@ -116,27 +117,11 @@ PARAMETERS = {
     "extension_params": ("", "YAML mapping {extension: {param: value}}", None, True),
     "seed": (0, "seed of the sensor noise", (0, 2**31 - 1), True),
     "frame_id": ("hasel_rig", "frame_id of published headers", None, True),
-    # --- output guard (same names and meaning as the driver's)
+    # --- output guard: the driver's own parameter table (hasel_driver.nodes.output_params)
     "start_armed": (True, "start with the output armed (the real driver never does)",
                     None, True),
-    "voltage_limit_v": (10_000.0, "absolute output voltage limit, V (<= amplifier_range_v)",
-                        (0.0, 100_000.0), False),
-    "amplifier_range_v": (10_000.0, "amplifier output range, V (Trek 610E: 10 kV)",
-                          (0.0, 100_000.0), False),
-    "slew_limit_v_per_s": (100_000.0, "configured slew-rate limit, V/s", (0.0, 1e9), False),
-    "current_limit_a": (2e-3, "amplifier current limit, A; with load_capacitance_f it bounds "
-                        "the slew rate", (0.0, 1.0), False),
-    "load_capacitance_f": (10e-9, "actuator capacitance (upper bound), F", (0.0, 1e-3), False),
-    "watchdog_timeout_s": (0.05, "no valid command for longer than this -> ramp to 0 V and "
-                           "fault, s", (0.001, 10.0), False),
-    "discharge_ramp_v_per_s": (0.0, "ramp rate to 0 V on disarm/fault, V/s; 0 = the effective "
-                               "slew rate", (0.0, 1e9), False),
-    "single_publisher_only": (False, "reject commands while more than one publisher is seen "
-                              "on /hasel/voltage_command", None, False),
+    **GUARD_PARAMETERS,
 }
-GUARD_PARAMS = ("voltage_limit_v", "amplifier_range_v", "slew_limit_v_per_s", "current_limit_a",
-                "load_capacitance_f", "watchdog_timeout_s", "discharge_ramp_v_per_s",
-                "single_publisher_only")
 
 _SENSOR_DESCRIPTIONS = {
     "scale_si_per_v": "SI units per DAQ volt",
@@ -164,13 +149,6 @@ def sensor_parameters() -> dict:
         else:
             table["sensor." + key] = (float(value), desc, None, True)
     return table
-
-
-def guard_config_from(values: dict) -> GuardConfig:
-    kw = {k: values[k] for k in GUARD_PARAMS}
-    if kw["discharge_ramp_v_per_s"] == 0.0:
-        kw["discharge_ramp_v_per_s"] = None
-    return GuardConfig(**kw)
 
 
 def _stamp(msg_stamp, t_s: float) -> None:
