@@ -56,8 +56,44 @@ def _check_times(t_s):
     return t
 
 
+def _simulate_fast(model, t, voltage, x0, d_u, d_a, rtol) -> SimulationResult:
+    """simulate(method="fast"): the compiled fast path (hasel_model.fast)."""
+    from .fast import DEFAULT_RTOL, FastSimulator, elements_of
+    fs = FastSimulator(model.params, elements_of(model), rtol=DEFAULT_RTOL if rtol is None
+                       else rtol)
+    if model.extensions and x0 is not None:
+        raise InputError("method='fast' with extensions starts from rest only (x0=None)")
+    xf = None if x0 is None else fs.from_full(model, model.layout.check(x0, "initial state"))
+    run = fs.simulate(t, voltage, x0=xf, d_u=d_u, d_a=d_a)
+    u_sig, da_sig = as_signal(voltage), as_signal(d_a)
+    # voltage_v as the DG reports it: the mean over the interval ending at each sample
+    V = np.empty(t.size)
+    V[0] = u_sig.value(t[0]) + da_sig.value(t[0])
+    V[1:] = [u_sig.mean(a, b) + da_sig.mean(a, b) for a, b in zip(t[:-1], t[1:])]
+    # the charge follows the voltage just before each sample (the left limit at a jump);
+    # at the start, rest is uncharged
+    V_left = np.empty(t.size)
+    V_left[0] = 0.0 if x0 is None else V[0]
+    V_left[1:] = [u_sig.mean(b - 1e-9, b) + da_sig.mean(b - 1e-9, b) for b in t[1:]]
+    obs = fs.observe(run.states, V_left)
+    X = np.full((t.size, model.size), np.nan)
+    sl = model.layout.slices
+    X[:, sl["theta"]] = run.states[:, 0]
+    X[:, sl["l_p"]] = obs[:, 3]
+    X[:, sl["p"]] = run.states[:, 1]
+    X[:, sl["phi"]] = run.states[:, 2]
+    C = np.array([model.geometry.capacitance(a, b) for a, b in zip(run.states[:, 0], obs[:, 3])])
+    X[:, sl["Q"]] = C * obs[:, 1]
+    cur = np.sum(obs[:, 2] * obs[:, 0] / model.params.R, axis=1)
+    nan = np.full(t.size, np.nan)
+    return SimulationResult(t_s=t, x=X, tip_m=run.tip_m, voltage_v=V, current_a=cur,
+                            energy_j=nan, dissipated_j=nan.copy(), supplied_j=nan.copy(),
+                            model=model, steps=run.stats["steps"])
+
+
 def simulate(model: HaselModel, t_s, voltage, x0=None, d_u=None, d_a=None,
-             dt_s: float | None = None, energy: bool = True, progress=None) -> SimulationResult:
+             dt_s: float | None = None, energy: bool = True, progress=None,
+             method: str = "dg", rtol: float | None = None) -> SimulationResult:
     """Simulate the model from ``x0`` (default: rest) under a voltage input.
 
     Parameters
@@ -79,8 +115,20 @@ def simulate(model: HaselModel, t_s, voltage, x0=None, d_u=None, d_a=None,
         Also record H and the cumulative energy terms (costs one H per sample).
     progress : callable, optional
         Called as progress(fraction_done) now and then.
+    method : {"dg", "fast"}
+        ``"dg"`` (default): the structure-preserving fitted discrete gradient on the
+        full state, with the discrete energy balance. ``"fast"``: the compiled
+        adaptive integrator of :mod:`hasel_model.fast` (charge quasi-static, l_p on
+        the invariant curve; ~1000x faster; no energy bookkeeping: energy_j etc. are
+        NaN, and the blocks of extensions in ``x`` are NaN). ``dt_s`` is ignored.
+    rtol : float, optional
+        Relative tolerance of method="fast" (default hasel_model.fast.DEFAULT_RTOL).
     """
     t = _check_times(t_s)
+    if method == "fast":
+        return _simulate_fast(model, t, voltage, x0, d_u, d_a, rtol)
+    if method != "dg":
+        raise InputError(f"method must be 'dg' or 'fast', got {method!r}")
     u_sig, du_sig, da_sig = as_signal(voltage), as_signal(d_u), as_signal(d_a)
     x = model.rest_state() if x0 is None else model.layout.check(x0, "initial state")
     spacing = float(np.min(np.diff(t)))
@@ -142,22 +190,54 @@ class Plant:
         Largest internal integration step (default 1 ms).
     x0 : array_like, optional
         Initial state (default rest).
+    method : {"dg", "fast"}
+        The integrator: the structure-preserving discrete gradient (default) or the
+        compiled fast path (base model only; ``max_step_s`` then unused, the steps are
+        adaptive; ``state`` is rebuilt from the fast state with l_p on the invariant
+        curve and Q = C V_C).
     """
 
-    def __init__(self, model: HaselModel, max_step_s: float = 1e-3, x0=None):
+    def __init__(self, model: HaselModel, max_step_s: float = 1e-3, x0=None,
+                 method: str = "dg"):
         self.model = model
         self.max_step_s = float(max_step_s)
         if not np.isfinite(self.max_step_s) or self.max_step_s <= 0:
             raise InputError(f"max_step_s must be positive, got {max_step_s!r}")
-        self._integ = FittedDiscreteGradient(model, self.max_step_s)
+        if method not in ("dg", "fast"):
+            raise InputError(f"method must be 'dg' or 'fast', got {method!r}")
+        self.method = method
+        if method == "fast":
+            from .fast import FastSimulator, elements_of
+            if model.extensions:
+                raise InputError("Plant(method='fast') supports the base model only; use 'dg' "
+                                 f"for extensions {[e.name for e in model.extensions]}")
+            self._fast = FastSimulator(model.params, elements_of(model))
+            self._integ = None
+        else:
+            self._integ = FittedDiscreteGradient(model, self.max_step_s)
         self.reset(x0)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The full state [theta, l_p, p, phi, Q, ...] (a copy for method='fast')."""
+        if self.method == "fast":
+            return self._fast.to_full(self.model, self._xf, self.voltage_v)
+        return self._state
+
+    @state.setter
+    def state(self, x) -> None:
+        if self.method == "fast":
+            self._xf = self._fast.from_full(self.model, self.model.layout.check(x))
+        else:
+            self._state = x
 
     def reset(self, x0=None) -> None:
         """Back to rest (or to x0) at t = 0."""
+        self.voltage_v = 0.0
         self.state = self.model.rest_state() if x0 is None else self.model.layout.check(x0)
         self.time_s = 0.0
-        self.voltage_v = 0.0
-        self._integ.reset_history()
+        if self._integ is not None:
+            self._integ.reset_history()
 
     def advance(self, voltage_v: float, duration_s: float, d_u: float = 0.0, d_a: float = 0.0) -> None:
         """Hold ``voltage_v`` (+ d_a) and torque d_u for ``duration_s`` seconds."""
@@ -166,6 +246,11 @@ class Plant:
         if not np.isfinite(dur) or dur < 0:
             raise InputError(f"duration_s must be >= 0 and finite, got {duration_s!r}")
         if dur == 0.0:
+            return
+        if self.method == "fast":
+            self._xf = self._fast.advance(self._xf, u + float(d_a), dur, d_u=float(d_u))
+            self.time_s += dur
+            self.voltage_v = u + float(d_a)
             return
         m = max(1, int(np.ceil(dur / self.max_step_s - 1e-9)))
         h = dur / m
@@ -179,9 +264,13 @@ class Plant:
 
     @property
     def tip_m(self) -> float:
+        if self.method == "fast":
+            return self._fast.tip_m(self._xf)
         return self.model.tip_m(self.state)
 
     @property
     def current_a(self) -> float:
         """The model's output y (the paper's i_e, power-conjugate to U), A."""
+        if self.method == "fast":
+            return self._fast.current_a(self._xf, self.voltage_v)
         return self.model.output(self.state)

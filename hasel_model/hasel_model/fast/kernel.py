@@ -210,6 +210,20 @@ def rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
 
 
 @njit(cache=True)
+def observe_batch(X, u, B, E, g_tip, CT, LPT, DLT, out):
+    """For every sample j: out[j] = (node voltage, capacitor voltage, ga, l_p) (4, n)
+    of state X[j] (5, n) under voltage u[j]."""
+    n = X.shape[2]
+    f = np.empty((S, n))
+    aux = np.empty((4, n))
+    for j in range(X.shape[0]):
+        rhs(X[j], u[j], 0.0, B, E, g_tip, CT, LPT, DLT, f, aux)
+        for q in range(4):
+            for i in range(n):
+                out[j, q, i] = aux[q, i]
+
+
+@njit(cache=True)
 def tip(theta_row, link):
     """h = sum_k l_k sin(phi_k), phi_k = theta_1 + ... + theta_k."""
     acc = 0.0

@@ -72,8 +72,16 @@ def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
             if not np.isfinite(v):
                 raise InputError(f"{name} must be finite, got {sig!r}")
             return np.array([t0]), np.array([v])
-        from ..inputs import as_signal
-        s = as_signal(sig)
+        from .. import inputs
+        s = inputs.as_signal(sig)
+        if isinstance(s, inputs.Constant):
+            return np.array([t0]), np.array([s.v])
+        if isinstance(s, inputs.Step):          # exact knots
+            if s.t_step <= t0:
+                return np.array([t0]), np.array([s.after])
+            return np.array([t0, s.t_step]), np.array([s.before, s.after])
+        if isinstance(s, inputs.Samples) and s.hold == "zoh":
+            return np.asarray(s.t, float), np.asarray(s.v, float)
         ts = np.arange(t0, t1, 1e-4)
         vs = np.array([s.mean(a, a + 1e-4) for a in ts])
         if not np.all(np.isfinite(vs)):
@@ -95,6 +103,30 @@ def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
     jumps |= np.diff(du, prepend=du[0]) != 0
     jumps[0] = False
     return tu, u, du, jumps
+
+
+def elements_of(model) -> dict:
+    """``{"element.param": value}`` of a HaselModel's extensions, for the fast kernel.
+
+    Raises
+    ------
+    InputError
+        For an extension the kernel has no slots for (the message lists them).
+    """
+    from .arrays import ELEMENT_SLOTS
+    out = {}
+    for e in getattr(model, "extensions", ()):
+        if getattr(e, "stribeck_ratio", 1.0) != 1.0:
+            raise InputError(f"the fast path models friction without a Stribeck hump; "
+                             f"{e.describe()} has stribeck_ratio {e.stribeck_ratio}")
+        for k, v in e.params.items():
+            key = f"{e.name}.{k}"
+            if key not in ELEMENT_SLOTS:
+                raise InputError(f"the fast path cannot simulate extension {e.name!r} "
+                                 f"(parameter {key!r}); it knows {list(ELEMENT_SLOTS)}; "
+                                 "use method='dg'")
+            out[key] = float(v)
+    return out
 
 
 class FastSimulator:
@@ -186,6 +218,15 @@ class FastSimulator:
                    self.CT, self.LPT, self.DLT, out, aux)
         return out, aux
 
+    def observe(self, states, voltage_v) -> np.ndarray:
+        """(N, 4, n): node voltage, capacitor voltage, ga and l_p of states (N, 5, n)
+        under the voltages (N,)."""
+        X = np.ascontiguousarray(states, dtype=float)
+        u = np.ascontiguousarray(np.broadcast_to(np.asarray(voltage_v, float), (X.shape[0],)))
+        out = np.empty((X.shape[0], 4, self.n))
+        kernel.observe_batch(X, u, self.B, self.E, self.g, self.CT, self.LPT, self.DLT, out)
+        return out
+
     def tip_m(self, x) -> float:
         return float(kernel.tip(np.ascontiguousarray(np.asarray(x)[0], dtype=float), self.B[15]))
 
@@ -229,8 +270,13 @@ class FastSimulator:
 
     def advance(self, x, voltage_v: float, duration_s: float, d_u: float = 0.0) -> np.ndarray:
         """The state after holding ``voltage_v`` and ``d_u`` for ``duration_s`` (stateful
-        step-size memory, for a plant stepped by a caller)."""
+        step-size memory, for a plant stepped by a caller; a jump of the voltage by more
+        than ``jump_v`` restarts from the first step size)."""
         x = self.check_state(x)
+        last = getattr(self, "_last_u", None)
+        if last is None or abs(float(voltage_v) - last[0]) > self.jump_v or float(d_u) != last[1]:
+            self._h_next = 0.0
+        self._last_u = (float(voltage_v), float(d_u))
         t = np.array([0.0, float(duration_s)])
         tu, u, du, brk = np.array([0.0]), np.array([float(voltage_v)]), np.array([float(d_u)]), \
             np.array([False])
