@@ -38,20 +38,27 @@ class Problem:
         scale = max(10.0 * float(np.sqrt(np.mean(y * y))), 1e-3)
         return np.full(y.size, scale)
 
-    def evaluate(self, z, d: int):
-        """Residual (sim - measured) of dataset d at z, with bookkeeping."""
+    def evaluate(self, z, d: int, replay=None):
+        """Residual (sim - measured) of dataset d at z, with bookkeeping.
+
+        ``replay``: step end times of an earlier simulation of dataset d to follow
+        (finite-difference columns of the Jacobian). Returns (residual, steps,
+        seconds, error message or None, this run's step end times or None).
+        """
         ds = self.datasets[d]
         t0 = time.perf_counter()
+        times = None
         try:
             model = self.spec.build(self.spec.from_z(z))
-            tip, steps = simulate_tip(model, ds, self.dt_s)
+            tip, steps, times = simulate_tip(model, ds, self.dt_s, steps=replay,
+                                             return_steps=True)
             r = (tip - ds.tip_m)[ds.scored]
             if not np.all(np.isfinite(r)):
                 raise FloatingPointError("non-finite simulated tip")
             err = None
         except (HaselModelError, FloatingPointError, ValueError, ArithmeticError) as exc:
             r, steps, err = self.penalty(d), 0, f"{type(exc).__name__}: {exc}"
-        return r, steps, time.perf_counter() - t0, err
+        return r, steps, time.perf_counter() - t0, err, times
 
 
 _WORKER_PROBLEM: Problem | None = None
@@ -64,8 +71,8 @@ def _init_worker(blob: bytes) -> None:
 
 
 def _run(task):
-    z, d = task
-    return _WORKER_PROBLEM.evaluate(np.asarray(z), d)
+    z, d, replay = task
+    return _WORKER_PROBLEM.evaluate(np.asarray(z), d, replay)
 
 
 class Evaluator:
@@ -109,18 +116,26 @@ class Evaluator:
     def n_datasets(self) -> int:
         return len(self.problem.datasets)
 
-    def residuals(self, points) -> list:
-        """For each point z, the residual vector concatenated over the datasets."""
-        tasks = [(np.asarray(z, dtype=float), d) for z in points for d in range(self.n_datasets)]
+    def residuals(self, points, replay=None) -> list:
+        """For each point z, the residual vector concatenated over the datasets.
+
+        ``replay``: per dataset, step end times to follow (or None); the step end
+        times of every run are left in :attr:`last_step_times` (per point, per dataset).
+        """
+        rep = list(replay) if replay is not None else [None] * self.n_datasets
+        tasks = [(np.asarray(z, dtype=float), d, rep[d]) for z in points
+                 for d in range(self.n_datasets)]
         if self._pool is not None and len(tasks) > 1:
             outs = list(self._pool.map(_run, tasks))
         else:
-            outs = [self.problem.evaluate(z, d) for z, d in tasks]
+            outs = [self.problem.evaluate(z, d, r) for z, d, r in tasks]
         res = []
+        self.last_step_times = []
         for i in range(len(points)):
             parts = outs[i * self.n_datasets:(i + 1) * self.n_datasets]
             res.append(np.concatenate([p[0] for p in parts]))
-            for _r, steps, secs, err in parts:
+            self.last_step_times.append([p[4] for p in parts])
+            for _r, steps, secs, err, _times in parts:
                 self.n_simulations += 1
                 self.sim_seconds += secs
                 self.steps += steps

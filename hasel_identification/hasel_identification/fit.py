@@ -255,15 +255,20 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
             if k not in cache:
                 if len(cache) > 8:
                     cache.clear()
-                cache[k] = ev.residuals([z])[0]
+                r = ev.residuals([z])[0]
+                cache[k] = (r, ev.last_step_times[0])
                 state["evaluations"] += 1
-                report("residual", z, cache[k])
-            return cache[k]
+                report("residual", z, r)
+            return cache[k][0]
 
         def jac(z):
+            # Forward differences, every column (and the base point again) on the base
+            # point's step sequence: adaptive steps would change with the parameters and
+            # add noise at the tolerance level to the differences.
             z = np.asarray(z, dtype=float)
-            f0 = fun(z)
-            pts = []
+            fun(z)
+            replay = cache[key(z)][1]
+            pts = [z]
             steps = []
             for j in range(p):
                 dz = h * max(1.0, abs(z[j]))
@@ -271,7 +276,8 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
                 zj[j] += dz
                 pts.append(zj)
                 steps.append(dz)
-            cols = ev.residuals(pts)
+            out = ev.residuals(pts, replay=replay)
+            f0, cols = out[0], out[1:]
             J = np.column_stack([(c - f0) / s for c, s in zip(cols, steps)])
             state["last_J"] = (key(z), J)
             report("jacobian", z, f0)

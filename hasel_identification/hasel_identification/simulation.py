@@ -1,16 +1,18 @@
 """Simulating the model on a dataset's input: the cost centre of identification.
 
-The recorded voltage is fed as zero-order-hold samples
-(``hasel_model.inputs.Samples(t, v, hold='zoh')``); the integrator takes each
-step's exact input mean, so a coarse step ``dt_s`` (5-20 ms) loses no input
-information. The tip is simulated on a grid of every k-th sample
-(k = round(dt_s / data step)) and interpolated linearly onto every sample, so
-every measured sample is compared.
+The recorded voltage is fed as zero-order-hold samples. By default the model
+runs on hasel_model's compiled fast path (``hasel_model.fast``: adaptive
+TR-BDF2, within 1 um of a tight Radau solution of the full model; 60 s of 1 kHz
+data in tens of ms), sampled at every data time. ``method="dg"`` runs the
+structure-preserving integrator instead, on a grid of every k-th sample
+(k = round(dt_s / data step)), each step taking the exact input mean, and
+interpolates linearly onto every sample (~1000x slower).
 """
 from __future__ import annotations
 
 import numpy as np
 from hasel_model import HaselModel, inputs, simulate
+from hasel_model.fast import FastSimulator, elements_of
 
 from .dataset import Dataset
 from .errors import DataError
@@ -33,29 +35,50 @@ def sim_grid(dataset: Dataset, dt_s: float) -> np.ndarray:
     return idx
 
 
-def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S):
+def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S,
+                 method: str = "fast", steps=None, return_steps: bool = False):
     """Simulated tip (m) at every sample of ``dataset``, from rest at ``t_s[0]``.
 
-    Runs ``hasel_model.simulate`` on the grid of :func:`sim_grid` (step = the
-    grid spacing, the exact mean of the zero-order-hold voltage per step; a step
-    whose implicit solve fails is split by the integrator's ``step_robust``)
-    without energy bookkeeping, then interpolates linearly onto every sample.
+    Parameters
+    ----------
+    model : HaselModel
+        Base model, or with extensions the fast kernel knows (else use ``"dg"``).
+    dataset : Dataset
+    dt_s : float
+        Step of ``method="dg"`` (the fast path chooses its own steps).
+    method : {"fast", "dg"}
+    steps : array, optional
+        Fast path only: step end times of an earlier run to replay (see
+        ``hasel_model.fast.FastSimulator.simulate``), so that finite differences
+        over the parameters see a smooth function.
+    return_steps : bool
+        Also return the step end times of this run (fast path; None for "dg").
 
     Returns
     -------
     tip_m : (N,) ndarray
         Model tip at the dataset's times.
     steps : int
-        Integrator steps (grid intervals) taken.
+        Integrator steps taken.
+    step_times : ndarray or None
+        Only with ``return_steps``.
 
     Raises
     ------
     hasel_model.ConvergenceError
-        When even the integrator's sub-stepping does not converge.
+        When the integrator fails.
     """
+    if method == "fast":
+        fs = FastSimulator(model.params, elements_of(model))
+        run = fs.simulate(dataset.t_s, (dataset.t_s, dataset.voltage_v), steps=steps)
+        out = (run.tip_m, run.stats["steps"])
+        return out + (run.step_times_s,) if return_steps else out
+    if method != "dg":
+        raise DataError(f"method must be 'fast' or 'dg', got {method!r}")
     idx = sim_grid(dataset, dt_s)
     t = dataset.t_s
     u = inputs.Samples(t, dataset.voltage_v, hold="zoh")
     tg = t[idx]
     res = simulate(model, tg, u, dt_s=float(np.max(np.diff(tg))) * (1 + 1e-9), energy=False)
-    return np.interp(t, tg, res.tip_m), res.steps
+    out = (np.interp(t, tg, res.tip_m), res.steps)
+    return out + (None,) if return_steps else out

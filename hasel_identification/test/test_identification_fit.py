@@ -103,17 +103,39 @@ def test_discretisation_error():
     assert err < 20e-6 / 3, f"rms discretisation error {err * 1e6:.1f} um at dt = {DT * 1e3:g} ms"
 
 
-def test_simulate_tip_is_hasel_model_simulate_on_the_grid():
-    """The fit simulates with hasel_model.simulate on every k-th sample, then interpolates."""
+def test_simulate_tip_dg_is_hasel_model_simulate_on_the_grid():
+    """method="dg" simulates with hasel_model.simulate on every k-th sample, then interpolates."""
     from hasel_model import inputs, simulate
 
     model = HaselModel(HaselParameters.default(N_SUB))
     t = np.arange(0, 0.3 + 1e-9, 1e-3)
     v = np.where(t > 0.05, 7000.0, 0.0) + 1500.0 * np.sin(2 * np.pi * 3 * t)
     ds = Dataset(t, v, np.zeros_like(t))
-    tip, steps = simulate_tip(model, ds, 0.01)
+    tip, steps = simulate_tip(model, ds, 0.01, method="dg")
     tg = t[::10]
     ref = simulate(model, tg, inputs.Samples(t, v, hold="zoh"), dt_s=0.01, energy=False)
     assert steps == ref.steps == 30
     np.testing.assert_allclose(tip[::10], ref.tip_m, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(tip, np.interp(t, tg, ref.tip_m), rtol=1e-12, atol=1e-15)
+
+
+def test_simulate_tip_fast_agrees_with_the_dg_and_replays_smoothly():
+    """The default fast path matches the DG at fine steps; replaying its step sequence
+    reproduces it and gives finite differences that are smooth in a parameter."""
+    from hasel_model import inputs, simulate
+
+    model = HaselModel(HaselParameters.default(N_SUB))
+    t = np.arange(0, 0.5 + 1e-9, 1e-3)
+    v = np.where(t > 0.05, 7000.0, 0.0) + 1500.0 * np.sin(2 * np.pi * 3 * t)
+    ds = Dataset(t, v, np.zeros_like(t))
+    tip, steps, times = simulate_tip(model, ds, return_steps=True)
+    ref = simulate(model, t, inputs.Samples(t, v, hold="zoh"), dt_s=2.5e-4, energy=False)
+    assert np.max(np.abs(tip - ref.tip_m)) < 5e-6
+    again, _ = simulate_tip(model, ds, steps=times)
+    assert np.max(np.abs(again - tip)) < 1e-8
+    P = model.params
+    d = []
+    for rel in (1e-3, 1e-4):
+        pert = HaselModel(P.replace(K_b=P.K_b * (1 + rel)))
+        d.append((simulate_tip(pert, ds, steps=times)[0] - again) / rel)
+    assert np.linalg.norm(d[0] - d[1]) <= 0.01 * np.linalg.norm(d[1])

@@ -38,9 +38,12 @@ leaves out is gravity between links (~7 % of K_b), which slows the Newton
 iteration slightly but cannot change the converged solution. The cost is
 therefore linear in n.
 
-Inputs are zero-order-hold knots ``(tu, u, d_u)``; knots flagged as breakpoints
-(a voltage jump) are never stepped across; smaller changes are stepped over
-under error control.
+Inputs are zero-order-hold knots ``(tu, u, d_u)``. Each implicit stage takes the
+exact mean of the held signals over its share of the step ([t, t + gamma h] for
+the trapezoid, [t + gamma h, t + h] for BDF2), as the discrete-gradient
+integrator does over its steps, so a step may span many small changes of a
+1 kHz record. Knots flagged as breakpoints (jumps larger than ``jump_v``) are
+never stepped across.
 
 numba compiles the kernel when it is installed; without it the same code runs as
 plain Python (correct, but ~100x slower).
@@ -248,6 +251,23 @@ def _input_index(tu, t, left):
 
 
 @njit(cache=True)
+def _zoh_integral(tu, uu, cum, t):
+    """Integral of the zero-order-hold signal from tu[0] to t."""
+    if t <= tu[0]:
+        return uu[0] * (t - tu[0])
+    k = _input_index(tu, t, False)
+    return cum[k] + uu[k] * (t - tu[k])
+
+
+@njit(cache=True)
+def _zoh_mean(tu, uu, cum, a, b):
+    """Mean of the zero-order-hold signal over [a, b] (its value at a if b <= a)."""
+    if b <= a:
+        return uu[_input_index(tu, a, False)]
+    return (_zoh_integral(tu, uu, cum, b) - _zoh_integral(tu, uu, cum, a)) / (b - a)
+
+
+@njit(cache=True)
 def _jacobian(x, f0, U, du, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux):
     """Block-diagonal finite-difference Jacobian J (n, 5, 5), one row of all blocks at once.
 
@@ -371,7 +391,7 @@ def _newton(z, psi, hd, U, du, B, E, g_tip, CT, LPT, DLT, LU, piv, atol, rtol, f
 
 @njit(cache=True)
 def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol, scale, h_init,
-              h_max, X_out, stats):
+              h_max, jump_v, fixed, steps_in, steps_out, X_out, stats):
     """Integrate from ``x0`` at ``t_out[0]``; states at every ``t_out`` into X_out (N, 5, n).
 
     Parameters
@@ -388,8 +408,24 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     CT, LPT, DLT : arrays
         The invariant-curve table (see :func:`curve`).
     h_init, h_max : float
-        First step (also after every breakpoint) and largest step, s.
-    stats : (7,) float array
+        First step (also after a breakpoint whose jump exceeds 25 jump_v) and
+        largest step, s.
+    jump_v : float
+        The breakpoint threshold of the voltage, V (see above).
+    fixed : bool
+        Fixed steps of h_max (cut at breakpoints and at the end) without error
+        control: the result is then a smooth function of the parameters, as
+        finite-difference Jacobians of a fit need (adaptive step sequences change
+        with the parameters and add noise at the tolerance level).
+    steps_in : (M,) array
+        If M > 0, replay these step end times (from ``steps_out`` of an earlier
+        run) without error control: a smooth function of the parameters near
+        that run, for finite-difference Jacobians. A Newton failure ends the
+        replay (adaptive from there on).
+    steps_out : (C,) array
+        Receives the end times of the accepted steps (as many as fit; their
+        count is ``stats[7]``, -1 if they did not fit).
+    stats : (8,) float array
         Out: [next step size, accepted, rejected, Newton failures, Jacobians,
         right-hand sides, time reached]. ``stats[0] > 0`` on entry is used as the first step.
 
@@ -437,39 +473,60 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     n_fail = 0
     n_jac = 0
     n_rhs = 0
+    cu = np.zeros(K)
+    cdu = np.zeros(K)
+    for q in range(1, K):
+        cu[q] = cu[q - 1] + uu[q - 1] * (tu[q] - tu[q - 1])
+        cdu[q] = cdu[q - 1] + duu[q - 1] * (tu[q] - tu[q - 1])
+    u_k1 = np.nan
+    du_k1 = np.nan
+    replay = steps_in.shape[0] > 0
+    k_in = 0
+    n_out = 0
+    C_out = steps_out.shape[0]
     while j_out < N:
         t_stop = t_end
         if kb < K and tu[kb] < t_stop:
             t_stop = tu[kb]
-        if need_k1:
-            ki = _input_index(tu, t, False)
-            rhs(x, uu[ki], duu[ki], B, E, g_tip, CT, LPT, DLT, k1, aux)
-            n_rhs += 1
-            need_k1 = False
-        if need_jac:
-            ki = _input_index(tu, t, False)
-            _jacobian(x, r, uu[ki], duu[ki], B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux)
-            n_jac += 1
-            n_rhs += S + 1
-            need_jac = False
-            h_fact = -1.0
-        hh = min(h, h_max)
-        if t + hh >= t_stop - 1e-12 * max(1.0, abs(t_stop)):
-            hh = t_stop - t
+        if replay and k_in >= steps_in.shape[0]:
+            replay = False
+        if replay:
+            hh = steps_in[k_in] - t
+        else:
+            hh = min(h, h_max)
+            if t + hh >= t_stop - 1e-12 * max(1.0, abs(t_stop)):
+                hh = t_stop - t
         if hh < 1e-14:
             stats[0] = h
             stats[6] = t
             return False
+        # inputs of the stages: exact means of the held signals over
+        # [t, t + gamma h] (trapezoid) and [t + gamma h, t + h] (BDF2)
+        u2 = _zoh_mean(tu, uu, cu, t, t + _GAMMA * hh)
+        du2 = _zoh_mean(tu, duu, cdu, t, t + _GAMMA * hh)
+        u3 = _zoh_mean(tu, uu, cu, t + _GAMMA * hh, t + hh)
+        du3 = _zoh_mean(tu, duu, cdu, t + _GAMMA * hh, t + hh)
+        if need_k1 or u2 != u_k1 or du2 != du_k1:
+            rhs(x, u2, du2, B, E, g_tip, CT, LPT, DLT, k1, aux)
+            u_k1 = u2
+            du_k1 = du2
+            n_rhs += 1
+            need_k1 = False
+        if need_jac:
+            _jacobian(x, r, u2, du2, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux)
+            n_jac += 1
+            n_rhs += S + 1
+            need_jac = False
+            h_fact = -1.0
         if hh != h_fact:
             _factor(J, _D * hh, LU, piv)
             h_fact = hh
         # stage 2: trapezoid to t + gamma h
-        k = _input_index(tu, t + _GAMMA * hh, True)
         for q in range(S):
             for i in range(n):
                 psi[q, i] = x[q, i] + _D * hh * k1[q, i]
                 xn[q, i] = x[q, i] + _GAMMA * hh * k1[q, i]
-        ok, its, eta = _newton(xn, psi, _D * hh, uu[k], duu[k], B, E, g_tip, CT, LPT, DLT, LU,
+        ok, its, eta = _newton(xn, psi, _D * hh, u2, du2, B, E, g_tip, CT, LPT, DLT, LU,
                                piv, atol, rtol, f, r, aux, eta)
         n_rhs += its
         if ok:
@@ -477,16 +534,16 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
                 for i in range(n):
                     k2[q, i] = (xn[q, i] - psi[q, i]) / (_D * hh)
             # stage 3: BDF2 to t + h
-            k = _input_index(tu, t + hh, True)
             for q in range(S):
                 for i in range(n):
                     psi[q, i] = x[q, i] + _W * hh * (k1[q, i] + k2[q, i])
                     xn[q, i] = x[q, i] + hh * (k1[q, i] + (k2[q, i] - k1[q, i]) / (2.0 * _GAMMA))
-            ok, its, eta = _newton(xn, psi, _D * hh, uu[k], duu[k], B, E, g_tip, CT, LPT, DLT,
+            ok, its, eta = _newton(xn, psi, _D * hh, u3, du3, B, E, g_tip, CT, LPT, DLT,
                                    LU, piv, atol, rtol, f, r, aux, eta)
             n_rhs += its
         if not ok:
             n_fail += 1
+            replay = False
             h = 0.25 * hh
             need_jac = True
             grow_cap = 1.0
@@ -498,9 +555,10 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         _solve(LU, piv, err)
         en = _wnorm(err, xn, atol, rtol)
         fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
-        if en > 1.0:
+        if en > 1.0 and not fixed and not replay:
             n_rej += 1
             h = hh * max(0.2, fac)
+            grow_cap = 1.0                 # no growth right after a rejection
             if eta > 0.3:
                 need_jac = True
             continue
@@ -523,10 +581,21 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             for i in range(n):
                 x[q, i] = xn[q, i]
                 k1[q, i] = k3[q, i]
+        u_k1 = u3
+        du_k1 = du3
         t = t_new
         n_acc += 1
+        if replay:
+            k_in += 1
+        if n_out < C_out:
+            steps_out[n_out] = t
+            n_out += 1
+        else:
+            n_out = C_out + 1
         h = hh * min(grow_cap, max(0.2, fac))
         grow_cap = min(4.0, grow_cap * 1.5)
+        if fixed:
+            h = min(h_max, hh * 4.0)
         if eta > 0.5:
             need_jac = True
         if kb < K and t >= tu[kb] - 1e-12 * max(1.0, abs(tu[kb])):
@@ -535,7 +604,10 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
                 kb += 1
             need_k1 = True
             need_jac = True
-            h = min(h, h_init)
+            # a big jump starts a new initial layer (the b/M mode): restart small
+            ki = _input_index(tu, t, False)
+            if abs(uu[ki] - uu[max(ki - 1, 0)]) > 25.0 * jump_v and not fixed:
+                h = min(h, h_init)
     stats[0] = h
     stats[1] = n_acc
     stats[2] = n_rej
@@ -543,4 +615,5 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     stats[4] = n_jac
     stats[5] = n_rhs
     stats[6] = t
+    stats[7] = n_out if n_out <= C_out else -1
     return True

@@ -30,6 +30,7 @@ class FastRun:
     states : (N, 5, n) rows ``STATE_ROWS`` per subsystem
     l_p : (N, n) l_p = f(theta) on the invariant curve, m
     tip_m : (N,) tip position, m
+    step_times_s : end times of the accepted steps (to replay, see ``simulate(steps=)``)
     stats : dict of integrator counters (steps, rejected, jacobians, rhs)
     """
 
@@ -37,6 +38,7 @@ class FastRun:
     states: np.ndarray
     l_p: np.ndarray
     tip_m: np.ndarray
+    step_times_s: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
 
     def row(self, name: str) -> np.ndarray:
@@ -144,10 +146,14 @@ class FastSimulator:
     jump_v : float
         Voltage changes between consecutive knots larger than this are
         breakpoints (never stepped across), V.
+    fixed_step_s : float, optional
+        Fixed steps of this length (cut at breakpoints) instead of error control:
+        a result that is smooth in the parameters, for finite-difference Jacobians.
     """
 
     def __init__(self, params: HaselParameters, elements: dict | None = None,
-                 rtol: float = DEFAULT_RTOL, h_max_s: float = 0.05, jump_v: float = 20.0):
+                 rtol: float = DEFAULT_RTOL, h_max_s: float = 0.05, jump_v: float = 200.0,
+                 fixed_step_s: float | None = None):
         if not isinstance(params, HaselParameters):
             raise TypeError(f"params must be HaselParameters, got {type(params).__name__}")
         for name, v, lo in (("rtol", rtol, 1e-13), ("h_max_s", h_max_s, 1e-9),
@@ -165,10 +171,19 @@ class FastSimulator:
         self.h_max_s = float(h_max_s)
         self.jump_v = float(jump_v)
         self.h_init_s = 1e-5
+        self.fixed_step = fixed_step_s is not None
+        if self.fixed_step:
+            if not (np.isfinite(fixed_step_s) and fixed_step_s > 0):
+                raise InputError(f"fixed_step_s must be > 0, got {fixed_step_s!r}")
+            self.h_max_s = self.h_init_s = float(fixed_step_s)
         M = self.B[-1]
-        # typical magnitudes of the rows: theta, p (M * 1 rad/s), phi (L * 1 kV / (R + r_L)),
+        # typical magnitudes of the rows: theta, p (see below), phi (L * 1 kV / (R + r_L)),
         # creep deflection, retained charge
-        self.scale = np.array([0.1, float(np.min(M)) * 1.0,
+        # p's scale: an error dp of the momentum relaxes within M/b and moves theta by only
+        # dp / b, so p is held to b times theta's tolerance (M * 1 rad/s would be ~600x
+        # stricter and make the integrator resolve the b/M initial layer after every
+        # small change of a 1 kHz input)
+        self.scale = np.array([0.1, 0.1 * float(np.min(params.b)),
                                float(np.min(params.L)) * 1e3 / float(np.max(params.R + params.r_L)),
                                0.1, 1e-7])
         self.atol = self.rtol * self.scale
@@ -242,11 +257,13 @@ class FastSimulator:
         return GeometryModel(self.params).capacitance(np.asarray(x)[0], aux[3]) * aux[1]
 
     # -------------------------------------------------------------- simulation
-    def simulate(self, t_s, voltage, x0=None, d_u=None, d_a=None) -> FastRun:
+    def simulate(self, t_s, voltage, x0=None, d_u=None, d_a=None, steps=None) -> FastRun:
         """Run from ``x0`` (default rest) at ``t_s[0]``; sample at every ``t_s``.
 
         ``voltage``, ``d_u`` and ``d_a``: a number, ``(t_s, values)`` zero-order-hold
-        samples, or a hasel_model.inputs Signal.
+        samples, or a hasel_model.inputs Signal. ``steps``: the ``step_times_s`` of an
+        earlier run to replay without error control (a result smooth in the
+        parameters, for finite-difference Jacobians); default adaptive.
         """
         t = np.asarray(t_s, dtype=float)
         if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
@@ -254,16 +271,21 @@ class FastSimulator:
         x = self.rest() if x0 is None else self.check_state(x0)
         tu, u, du, brk = _knots(float(t[0]), float(t[-1]), voltage, d_u, d_a, self.jump_v)
         X = np.empty((t.size, 5, self.n))
-        stats = np.zeros(7)
+        stats = np.zeros(8)
+        steps_in = np.zeros(0) if steps is None else np.ascontiguousarray(steps, dtype=float)
+        steps_out = np.empty(max(4 * t.size, steps_in.size + 1000, 10000))
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, X, stats)
+                              self.h_max_s, self.jump_v, self.fixed_step, steps_in, steps_out,
+                              X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow at t = {stats[6]:.6g} s "
                                    f"(state {X[max(0, int(np.searchsorted(t, stats[6])) - 1)].tolist()})")
         theta = X[:, 0, :]
         tips = np.sum(self.B[15] * np.sin(np.cumsum(theta, axis=1)), axis=1)
+        n_out = int(stats[7])
         return FastRun(t_s=t, states=X, l_p=self.l_p(theta), tip_m=tips,
+                       step_times_s=steps_out[:n_out].copy() if n_out >= 0 else None,
                        stats={"steps": int(stats[1]), "rejected": int(stats[2]),
                               "newton_failures": int(stats[3]), "jacobians": int(stats[4]),
                               "rhs": int(stats[5])})
@@ -281,10 +303,11 @@ class FastSimulator:
         tu, u, du, brk = np.array([0.0]), np.array([float(voltage_v)]), np.array([float(d_u)]), \
             np.array([False])
         X = np.empty((2, 5, self.n))
-        stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0], dtype=float)
+        stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0], dtype=float)
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, X, stats)
+                              self.h_max_s, self.jump_v, self.fixed_step, np.zeros(0),
+                              np.zeros(0), X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
         self._h_next = float(stats[0])
