@@ -16,6 +16,7 @@ hasel_sim:
     startup_settle_s: 1.0               # lock-step mode: settle time after the startup conditions hold, s (0.3 lost the first commands in the bag once on a loaded CI run)
     duration_s: 0.0                     # stop and exit after this much sim time, s; 0 = run until stopped
     status_rate_hz: 20.0                # OutputStatus rate (sim time), Hz; also on every change
+    integrator: fast                    # plant integrator: fast (compiled) | dg (discrete gradient); extensions force dg
     refit_rtol: 0.01                    # integrator refit tolerance (FittedDiscreteGradient); 1e-2 ~halves the cost
     n_subsystems: 4                     # number of subsystems n of the model
     parameters_file: ""                 # model parameters YAML (HaselParameters.save_yaml); empty = HaselParameters.default(n)

@@ -58,6 +58,9 @@ class SimRig:
     refit_rtol : float, optional
         Refit tolerance of the plant's integrator (see
         :class:`hasel_model.FittedDiscreteGradient`); default: the model's.
+    integrator : {"fast", "dg"}
+        The plant's integrator: the compiled fast path (default; base model only,
+        a model with extensions always uses "dg") or the discrete gradient.
     """
 
     def __init__(self, model: HaselModel, period_s: float, *,
@@ -65,13 +68,18 @@ class SimRig:
                  sensor_config: SensorConfig | None = None,
                  integration_step_s: float | None = None,
                  start_armed: bool = True, seed: int | None = 0,
-                 refit_rtol: float | None = None):
+                 refit_rtol: float | None = None, integrator: str = "fast"):
         if not (isinstance(period_s, (int, float)) and math.isfinite(period_s) and period_s > 0):
             raise ValueError(f"period_s must be a positive finite number, got {period_s!r}")
         self.model = model
         self.period_s = float(period_s)
         step = self.period_s if integration_step_s is None else float(integration_step_s)
-        self.plant = Plant(model, max_step_s=step)
+        if integrator not in ("fast", "dg"):
+            raise ValueError(f"integrator must be 'fast' or 'dg', got {integrator!r}")
+        # the fast plant (hasel_model.fast, ~20 us per 1 ms tick) holds the base model;
+        # a plant with extensions runs on the structure-preserving DG (~1-3 ms per tick)
+        self.integrator = "dg" if model.extensions else integrator
+        self.plant = Plant(model, max_step_s=step, method=self.integrator)
         if refit_rtol is not None:
             # Plant does not take refit_rtol yet; its integrator exposes it.
             integ = getattr(self.plant, "_integ", None)

@@ -104,6 +104,9 @@ PARAMETERS = {
     "status_rate_hz": (20.0, "OutputStatus rate (sim time), Hz; also on every change",
                        (0.1, 1000.0), True),
     # --- plant
+    "integrator": ("fast", "plant integrator: 'fast' (hasel_model.fast, compiled, adaptive; "
+                   "base model only) or 'dg' (structure-preserving discrete gradient, "
+                   "~100x slower); a model with extensions always runs on 'dg'", None, True),
     "refit_rtol": (1e-2, "integrator: relative change of d, C that triggers a refit of its "
                    "matrices (hasel_model.FittedDiscreteGradient); 1e-2 about halves the cost",
                    (1e-9, 1.0), True),
@@ -181,7 +184,7 @@ class SimNode(Node):
         self.rig = SimRig(model, self.period_s, guard_config=guard_config_from(self.p),
                           sensor_config=sensor_cfg, integration_step_s=step,
                           start_armed=self.p["start_armed"], seed=self.p["seed"],
-                          refit_rtol=self.p["refit_rtol"])
+                          refit_rtol=self.p["refit_rtol"], integrator=self.p["integrator"])
         self.n = model.n
         self.sl = model.layout.slices
         self._t0_mono = time.monotonic()
