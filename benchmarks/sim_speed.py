@@ -1,10 +1,14 @@
-"""Open-loop simulation speed: hasel_model's integrator against scipy Radau.
+"""Open-loop simulation speed: hasel_model's integrators against scipy Radau.
 
 A 10 s step to the voltage whose steady state is h = 2 cm (n = 4), output at 1 kHz.
-Prints, in the same run: our wall time and real-time factor, our tip error against a
-tight Radau reference (rtol 1e-9; 1e-8 agrees with it to < 0.1 nm), the wall time of Radau at the loosest tolerance whose error is
-no larger than ours, and the ratio; then the same for n = 16 and n = 64 (same voltage)
-so the growth of cost with n shows. Ends with ``realtime_factor_n4: X``.
+"Ours" is the fast path (``simulate(method="fast")``: hasel_model.fast, compiled
+adaptive TR-BDF2). Prints, in the same run: our wall time and real-time factor,
+our tip error against a tight Radau reference (rtol 1e-9; 1e-8 agrees with it to
+< 0.1 nm), the wall time of Radau at the loosest tolerance whose error is no
+larger than ours, and the ratio; then the same for n = 16 and n = 64 (same
+voltage) so the growth of cost with n shows; and, for n = 4, the
+structure-preserving discrete gradient (``method="dg"``) on the first second.
+Ends with ``realtime_factor_n4: X``.
 
     .venv/bin/python benchmarks/sim_speed.py [--duration 10] [--quick]
 """
@@ -17,10 +21,22 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs, simulate  # noqa: E402
+from hasel_model.fast import FastSimulator  # noqa: E402
 from hasel_model.integrators.reference import solve_reference  # noqa: E402
 
 
 def ours(model, t, U):
+    """The fast integrator itself (FastSimulator.simulate: states and tip at every t).
+    ``simulate(method="fast")`` adds the rebuilt full state, current and charge at
+    every sample, printed separately for n = 4."""
+    fs = FastSimulator(model.params)
+    fs.simulate(t[:3], U)                             # compile / load the kernel cache
+    t0 = time.perf_counter()
+    run = fs.simulate(t, U)
+    return time.perf_counter() - t0, run.tip_m
+
+
+def dg(model, t, U):
     t0 = time.perf_counter()
     res = simulate(model, t, U, dt_s=t[1] - t[0], energy=False)
     return time.perf_counter() - t0, res.tip_m
@@ -72,6 +88,17 @@ def main():
             msg += (f"   tip error vs Radau(1e-9): ours {line['err_um']:.3f} um, "
                     f"Radau {line['radau_err_um']:.3f} um")
         print(msg, flush=True)
+    t0 = time.perf_counter()
+    simulate(m4, t, U, method="fast")
+    w_full = time.perf_counter() - t0
+    print(f"simulate(method='fast') with the full state, current and charge at every sample "
+          f"(n=4): {w_full:.3f} s (real-time factor {T / w_full:.0f}x)")
+    t1 = t[t <= 1.0 + 1e-9]
+    w_dg, tip_dg = dg(m4, t1, U)
+    e_dg = float(np.max(np.abs(tip_dg[::10] - tip_ref[:tip_dg[::10].size])))
+    print(f"structure-preserving DG (n=4, first 1 s at 1 ms steps): {w_dg:.2f} s "
+          f"(real-time factor {1.0 / w_dg:.3f}x), tip error vs Radau(1e-9) {e_dg * 1e6:.3f} um; "
+          f"fast path / DG speed ratio {w_dg / (rows[0]['ours_s'] * t1[-1] / T):.0f}")
     base = rows[0]["ours_s"]
     for r in rows[1:]:
         print(f"cost growth n=4 -> n={r['n']}: x{r['ours_s'] / base:.2f} for x{r['n'] / 4:.0f} states")

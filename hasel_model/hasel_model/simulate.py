@@ -65,16 +65,23 @@ def _simulate_fast(model, t, voltage, x0, d_u, d_a, rtol) -> SimulationResult:
         raise InputError("method='fast' with extensions starts from rest only (x0=None)")
     xf = None if x0 is None else fs.from_full(model, model.layout.check(x0, "initial state"))
     run = fs.simulate(t, voltage, x0=xf, d_u=d_u, d_a=d_a)
-    u_sig, da_sig = as_signal(voltage), as_signal(d_a)
+    # the held input the kernel integrated (voltage + d_a), vectorised
+    tu, uk, _ = fs.last_knots
+    cum = np.concatenate([[0.0], np.cumsum(uk[:-1] * np.diff(tu))])
+
+    def integral(tt):
+        k = np.maximum(np.searchsorted(tu, tt, side="right") - 1, 0)
+        return cum[k] + uk[k] * (tt - tu[k])
+
     # voltage_v as the DG reports it: the mean over the interval ending at each sample
     V = np.empty(t.size)
-    V[0] = u_sig.value(t[0]) + da_sig.value(t[0])
-    V[1:] = [u_sig.mean(a, b) + da_sig.mean(a, b) for a, b in zip(t[:-1], t[1:])]
+    V[0] = uk[max(int(np.searchsorted(tu, t[0], side="right")) - 1, 0)]
+    V[1:] = (integral(t[1:]) - integral(t[:-1])) / np.diff(t)
     # the charge follows the voltage just before each sample (the left limit at a jump);
     # at the start, rest is uncharged
     V_left = np.empty(t.size)
     V_left[0] = 0.0 if x0 is None else V[0]
-    V_left[1:] = [u_sig.mean(b - 1e-9, b) + da_sig.mean(b - 1e-9, b) for b in t[1:]]
+    V_left[1:] = uk[np.maximum(np.searchsorted(tu, t[1:], side="left") - 1, 0)]
     obs = fs.observe(run.states, V_left)
     X = np.full((t.size, model.size), np.nan)
     sl = model.layout.slices
@@ -82,7 +89,7 @@ def _simulate_fast(model, t, voltage, x0, d_u, d_a, rtol) -> SimulationResult:
     X[:, sl["l_p"]] = obs[:, 3]
     X[:, sl["p"]] = run.states[:, 1]
     X[:, sl["phi"]] = run.states[:, 2]
-    C = np.array([model.geometry.capacitance(a, b) for a, b in zip(run.states[:, 0], obs[:, 3])])
+    C = model.geometry.capacitance(run.states[:, 0], obs[:, 3])
     X[:, sl["Q"]] = C * obs[:, 1]
     cur = np.sum(obs[:, 2] * obs[:, 0] / model.params.R, axis=1)
     nan = np.full(t.size, np.nan)

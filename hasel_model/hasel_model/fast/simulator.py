@@ -28,7 +28,6 @@ class FastRun:
     ----------
     t_s : (N,) times, s
     states : (N, 5, n) rows ``STATE_ROWS`` per subsystem
-    l_p : (N, n) l_p = f(theta) on the invariant curve, m
     tip_m : (N,) tip position, m
     step_times_s : end times of the accepted steps (to replay, see ``simulate(steps=)``)
     stats : dict of integrator counters (steps, rejected, jacobians, rhs)
@@ -36,10 +35,17 @@ class FastRun:
 
     t_s: np.ndarray
     states: np.ndarray
-    l_p: np.ndarray
     tip_m: np.ndarray
     step_times_s: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
+    simulator: "FastSimulator" = field(default=None, repr=False)
+
+    @property
+    def l_p(self) -> np.ndarray:
+        """(N, n) l_p = f(theta) on the invariant curve, m (computed on first use)."""
+        if getattr(self, "_l_p", None) is None:
+            self._l_p = self.simulator.l_p(self.states[:, 0, :])
+        return self._l_p
 
     def row(self, name: str) -> np.ndarray:
         """(N, n) samples of one state row (``"theta"``, ``"p"``, ...) or of ``"l_p"``."""
@@ -284,7 +290,8 @@ class FastSimulator:
         theta = X[:, 0, :]
         tips = np.sum(self.B[15] * np.sin(np.cumsum(theta, axis=1)), axis=1)
         n_out = int(stats[7])
-        return FastRun(t_s=t, states=X, l_p=self.l_p(theta), tip_m=tips,
+        self.last_knots = (tu, u, du)
+        return FastRun(t_s=t, states=X, tip_m=tips, simulator=self,
                        step_times_s=steps_out[:n_out].copy() if n_out >= 0 else None,
                        stats={"steps": int(stats[1]), "rejected": int(stats[2]),
                               "newton_failures": int(stats[3]), "jacobians": int(stats[4]),
