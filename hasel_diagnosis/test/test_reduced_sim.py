@@ -35,3 +35,15 @@ def test_bad_input():
     sim = ReducedSimulator(P)
     with pytest.raises(ValueError, match="multiple"):
         sim.run(0.01, np.ones(7), k=2)
+
+
+@pytest.mark.parametrize("name,par", CASES[1:])
+def test_fast_path_elements_against_the_discrete_gradient(name, par):
+    """The kernel's element slots are the catalogue's PH elements: hasel_model's adaptive
+    fast path (inertia kept) against the structure-preserving DG on the catalogue model."""
+    t = np.round(np.arange(0, 0.3 + 1e-9, 1e-3), 9)
+    model = HaselModel(P, extensions=build_extensions([name], {name: par}))
+    ref = simulate(model, t, voltage=inputs.Step(8000.0, 0.0), dt_s=2.5e-4, energy=False)
+    res = simulate(model, t, voltage=inputs.Step(8000.0, 0.0), method="fast")
+    late = t >= 0.02     # the DG's own error is largest in the first milliseconds
+    assert np.max(np.abs(res.tip_m[late] - ref.tip_m[late])) < 5e-6

@@ -227,6 +227,107 @@ def observe_batch(X, u, B, E, g_tip, CT, LPT, DLT, out):
 
 
 @njit(cache=True)
+def rhs_quasistatic(y, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
+    """The model with the inertia also eliminated (the b/M mode at ~5.7e3 1/s):
+    the velocity solves b w + f_friction(w) = tau at once. ``y`` is a (5, n) state
+    whose p row is ignored (kept 0); out[1] is 0."""
+    n = y.shape[1]
+    for i in range(n):
+        y[1, i] = 0.0
+    rhs(y, U, du, B, E, g_tip, CT, LPT, DLT, out, aux)   # out[1] = tau + d_u - K_c z at w = 0
+    Fc, ws, Kc = E[5], E[6], E[3]
+    for i in range(n):
+        tau = out[1, i]
+        b = B[12, i]
+        if Fc > 0.0:
+            if abs(tau) > Fc:
+                w = (tau - math.copysign(Fc, tau)) / b
+            else:
+                w = tau / (b + Fc / ws)
+            for _ in range(30):
+                tn = math.tanh(w / ws)
+                res = b * w + Fc * tn - tau
+                step = res / (b + Fc * (1.0 - tn * tn) / ws)
+                w -= step
+                if abs(step) <= 1e-13 * (abs(w) + 1e-12):
+                    break
+        else:
+            w = tau / b
+        out[0, i] = w
+        out[1, i] = 0.0
+        if Kc > 0.0:
+            out[3, i] += w
+
+
+@njit(cache=True)
+def _rk4_qs(x, u, du, h, B, E, g_tip, CT, LPT, DLT, k1, k2, k3, k4, xt, aux):
+    n = x.shape[1]
+    rhs_quasistatic(x, u, du, B, E, g_tip, CT, LPT, DLT, k1, aux)
+    for r in range(S):
+        for i in range(n):
+            xt[r, i] = x[r, i] + 0.5 * h * k1[r, i]
+    rhs_quasistatic(xt, u, du, B, E, g_tip, CT, LPT, DLT, k2, aux)
+    for r in range(S):
+        for i in range(n):
+            xt[r, i] = x[r, i] + 0.5 * h * k2[r, i]
+    rhs_quasistatic(xt, u, du, B, E, g_tip, CT, LPT, DLT, k3, aux)
+    for r in range(S):
+        for i in range(n):
+            xt[r, i] = x[r, i] + h * k3[r, i]
+    rhs_quasistatic(xt, u, du, B, E, g_tip, CT, LPT, DLT, k4, aux)
+    for r in range(S):
+        for i in range(n):
+            x[r, i] += h / 6.0 * (k1[r, i] + 2.0 * k2[r, i] + 2.0 * k3[r, i] + k4[r, i])
+
+
+@njit(cache=True)
+def quasistatic_run(u_native, k, dt, fine_intervals, B, E, g_tip, CT, LPT, DLT, x0, X):
+    """Fixed-step RK4 of :func:`rhs_quasistatic` on a grid of step dt = k native samples.
+
+    ``u_native`` holds k (N-1) zero-order-hold voltage samples; X (N, 5, n) receives
+    the states at the grid points. An interval with a constant input is one RK4 step;
+    an interval in which the input changes, and the ``fine_intervals`` after it, are
+    stepped at the native rate. Fixed steps make the result smooth in the parameters
+    (finite-difference Jacobians of fits).
+    """
+    N = X.shape[0]
+    n = x0.shape[1]
+    x = x0.copy()
+    for r in range(S):
+        for i in range(n):
+            X[0, r, i] = x[r, i]
+    k1 = np.empty((S, n))
+    k2 = np.empty((S, n))
+    k3 = np.empty((S, n))
+    k4 = np.empty((S, n))
+    xt = np.empty((S, n))
+    aux = np.empty((4, n))
+    h = dt / k
+    fine = 0
+    prev = u_native[0]
+    for j in range(N - 1):
+        base = j * k
+        changed = False
+        for s in range(k):
+            if u_native[base + s] != prev:
+                changed = True
+            prev = u_native[base + s]
+        if changed:
+            fine = fine_intervals + 1
+        if fine > 0:
+            for s in range(k):
+                _rk4_qs(x, u_native[base + s], 0.0, h, B, E, g_tip, CT, LPT, DLT, k1, k2, k3,
+                        k4, xt, aux)
+            fine -= 1
+        else:
+            _rk4_qs(x, u_native[base], 0.0, dt, B, E, g_tip, CT, LPT, DLT, k1, k2, k3, k4, xt,
+                    aux)
+        for r in range(S):
+            for i in range(n):
+                X[j + 1, r, i] = x[r, i]
+
+
+@njit(cache=True)
 def tip(theta_row, link):
     """h = sum_k l_k sin(phi_k), phi_k = theta_1 + ... + theta_k."""
     acc = 0.0

@@ -297,6 +297,41 @@ class FastSimulator:
                               "newton_failures": int(stats[3]), "jacobians": int(stats[4]),
                               "rhs": int(stats[5])})
 
+    def quasistatic(self, dt_s: float, u_native, k: int = 1, fine_intervals: int = 5,
+                    x0=None) -> FastRun:
+        """The model with the inertia eliminated too (velocity at once from the torque), by
+        fixed-step RK4 on a grid of step ``dt_s`` (= k native samples); for fits on
+        coarse grids, ~10-100x cheaper than :meth:`simulate`, smooth in the parameters,
+        but the tip lags the full model's by ~(M/b) x its velocity during fast rises
+        (~0.1 mm after a large step, ~nothing at rest).
+
+        Parameters
+        ----------
+        dt_s : float
+            Grid (and coarse step) spacing, s; the native sample spacing is dt_s / k.
+        u_native : (k (N-1),) array
+            Voltage samples, V, each held for dt_s / k.
+        k : int
+            Native samples per grid interval.
+        fine_intervals : int
+            Intervals after an input change that are stepped at the native rate.
+        """
+        u = np.ascontiguousarray(u_native, dtype=float)
+        k = int(k)
+        if k < 1 or u.ndim != 1 or u.size < k or u.size % k or not np.all(np.isfinite(u)):
+            raise InputError(f"u_native must be a finite 1-D array of a multiple of k={k} "
+                             f"samples, got shape {u.shape}")
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise InputError(f"dt_s must be positive, got {dt_s!r}")
+        x = self.rest() if x0 is None else self.check_state(x0)
+        N = u.size // k + 1
+        X = np.empty((N, 5, self.n))
+        kernel.quasistatic_run(u, k, float(dt_s), int(fine_intervals), self.B, self.E, self.g,
+                               self.CT, self.LPT, self.DLT, x, X)
+        tips = np.sum(self.B[15] * np.sin(np.cumsum(X[:, 0, :], axis=1)), axis=1)
+        return FastRun(t_s=np.arange(N) * float(dt_s), states=X, tip_m=tips, simulator=self,
+                       stats={"steps": N - 1})
+
     def advance(self, x, voltage_v: float, duration_s: float, d_u: float = 0.0) -> np.ndarray:
         """The state after holding ``voltage_v`` and ``d_u`` for ``duration_s`` (stateful
         step-size memory, for a plant stepped by a caller; a jump of the voltage by more

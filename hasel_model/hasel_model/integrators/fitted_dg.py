@@ -112,7 +112,13 @@ class FittedDiscreteGradient:
         self.fits = 0
         self.newton_updates = 0
         p = model.params
-        self._lam_const = {0: p.K_b, 1: 0.5 * p.K, 2: 1.0 / model.M, 3: 1.0 / p.L}
+        # d2H/dp2 from the model itself: extensions may change the kinetic energy
+        # (a tip load adds inertia); H is quadratic in p, so one difference is exact
+        x0 = model.rest_state()
+        x1 = x0.copy()
+        x1[lay.slices["p"]] += 1.0
+        lam_p = (model.gradient(x1) - model.gradient(x0))[lay.slices["p"]]
+        self._lam_const = {0: p.K_b, 1: 0.5 * p.K, 2: lam_p, 3: 1.0 / p.L}
         self._elec_cols = [5 + i for i, (blk, _) in enumerate(lay.blocks[5:])
                            if any(blk in e.electrical_blocks for e in model.extensions)]
         self._elec_idx = np.array([3, 4] + self._elec_cols)
