@@ -25,4 +25,4 @@ hasel_estimator:
     nis_probability: 0.99999                # 1
     max_consecutive_rejections: 10          # samples
     max_gap_steps: 200                      # steps
-    prediction: "fitted_dg"
+    prediction: "fast"

@@ -11,8 +11,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-#: prediction schemes for the mean (see docs/estimation.md, "Prediction")
-PREDICTIONS = ("fitted_dg", "exponential_euler")
+#: prediction schemes (see docs/estimation.md, "The filter"): "fast" runs the filter on the
+#: fast path's reduced model (hasel_model.fast); the others on the full model
+PREDICTIONS = ("fast", "fitted_dg", "exponential_euler")
 
 #: name -> (default, lower, upper, unit, description); bools and strings have no range
 PARAMETERS: dict[str, tuple] = {
@@ -64,9 +65,11 @@ PARAMETERS: dict[str, tuple] = {
     "max_gap_steps": (200, 1, 100000, "steps",
                       "longest gap between samples filled by prediction; longer gaps are "
                       "predicted over this many steps and flagged"),
-    "prediction": ("fitted_dg", None, None, "",
-                   "mean prediction: 'fitted_dg' (the model's integrator, as the sim) or "
-                   "'exponential_euler' (one linearised exact step, cheaper)"),
+    "prediction": ("fast", None, None, "",
+                   "prediction: 'fast' (filter on the fast path's reduced model, hasel_model.fast: "
+                   "compiled TR-BDF2 mean, 3n+1 states; fits 1 kHz), 'fitted_dg' (full 5n "
+                   "state, the model's discrete-gradient integrator) or 'exponential_euler' "
+                   "(full state, one linearised exact step)"),
 }
 
 

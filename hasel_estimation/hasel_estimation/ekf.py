@@ -4,6 +4,16 @@ Filter state z = [x, d_u]: the model state x = [theta, l_p, p, phi, Q] (5n) and,
 when ``estimate_disturbance`` is on, the common torque disturbance d_u on every
 link (the paper's unactuated disturbance) as a random walk.
 
+With ``prediction: fast`` (the default) the filter runs on the fast path's model
+(:mod:`hasel_model.fast`): l_p = f(theta) on the invariant curve and the charge is
+quasi-static, Q = C(theta, f(theta)) V_C(theta, phi, U), so the filter state is
+reduced to [theta, p, phi, d_u] (3n + 1). The mean is advanced by the compiled
+TR-BDF2 integrator (``FastSimulator.advance``), the covariance by the ZOH
+discretisation of the reduced model (:class:`.linearization.ReducedStepLinearization`).
+The full state x and its covariance are lifted from the reduced ones after every
+sample (``Estimate`` and :attr:`HaselEKF.x`, :attr:`HaselEKF.P` keep the full
+layout; writing to them has no effect in this mode).
+
 Per sample (:meth:`HaselEKF.step`):
 
 1. **Predict** over the time since the previous sample, in whole steps of
@@ -33,10 +43,11 @@ import numpy as np
 from scipy.stats import chi2
 
 from hasel_model import ConvergenceError, FittedDiscreteGradient, HaselModel
+from hasel_model.errors import InputError as ModelInputError
 
 from .config import EstimatorConfig
 from .initial import CurveTable, slow_manifold_charge, uniform_theta_for_tip
-from .linearization import StepLinearization
+from .linearization import ReducedStepLinearization, StepLinearization
 
 
 class EstimatorInputError(ValueError):
@@ -112,8 +123,16 @@ class HaselEKF:
         self.n = n = model.n
         self.nx = model.size
         self.nz = self.nx + (1 if cfg.estimate_disturbance else 0)
-        self.lin = StepLinearization(model, cfg.dt_s)
-        self.integ = FittedDiscreteGradient(model, cfg.dt_s)
+        self.fast = cfg.prediction == "fast"
+        if self.fast:
+            self.lin = ReducedStepLinearization(model, cfg.dt_s)
+            self.fs = self.lin.fs
+            self.integ = None
+            #: reduced filter state size: [theta, p, phi] (+ d_u)
+            self.nr = 3 * n + (1 if cfg.estimate_disturbance else 0)
+        else:
+            self.lin = StepLinearization(model, cfg.dt_s)
+            self.integ = FittedDiscreteGradient(model, cfg.dt_s)
         sl = model.layout.slices
         self.i_th = np.arange(sl["theta"].start, sl["theta"].stop)
         self.i_lp = np.arange(sl["l_p"].start, sl["l_p"].stop)
@@ -128,6 +147,16 @@ class HaselEKF:
         self._rejections = 0
         self._T = np.eye(self.nz)
         self._T[self.i_lp, self.i_lp] = 0.0
+        if self.fast:
+            # full-layout indices of the reduced state's entries
+            self._sel = np.concatenate([self.i_th, self.i_p, self.i_ph]
+                                       + ([[self.nx]] if cfg.estimate_disturbance else []))
+            self._Qd_const = np.zeros((self.nr, self.nr))
+            k = np.arange(2 * n, 3 * n)
+            self._Qd_const[k, k] = cfg.flux_noise_wb_per_rt_s ** 2 * cfg.dt_s
+            if cfg.estimate_disturbance:
+                self._Qd_const[-1, -1] = cfg.disturbance_rate_nm_per_rt_s ** 2 * cfg.dt_s
+            self._F = np.eye(self.nr)
         self.reset(x0)
 
     # ------------------------------------------------------------ set-up
@@ -170,6 +199,12 @@ class HaselEKF:
             raise EstimatorInputError(f"covariance must be {self.nz} x {self.nz}, got {self.P.shape}")
         self.time_s = None
         self.voltage_v = 0.0
+        if self.fast:
+            # the reduced state and covariance (l_p and Q are functions of them)
+            self.z = self.fs.from_full(self.model, self.x)
+            self.Pr = self.P[np.ix_(self._sel, self._sel)].copy()
+            self._var_u = self.cfg.voltage_std_v ** 2
+            self._lift()
         self._x_prev = None
         self._nis.clear()
         self._nis_sum = 0.0
@@ -177,19 +212,23 @@ class HaselEKF:
         self.last = None
 
     def initialize_from_measurement(self, tip_m: float, voltage_v: float,
-                                    time_s: float | None = None) -> None:
+                                    time_s: float | None = None, phi=None) -> None:
         """Restart at the state implied by one sample: equal theta_i matching the tip,
         l_p on the invariant curve, p = 0, phi = 0 (unknown: its large prior std
-        covers it) and Q on the slow manifold for U."""
+        covers it; or the ``phi`` given) and Q on the slow manifold for U."""
         m = self.model
         th = uniform_theta_for_tip(m, tip_m)
         x = m.rest_state()
         x[self.i_th] = th
         x[self.i_lp] = self.curve(th)
+        if phi is not None:
+            x[self.i_ph] = phi
         x[self.i_q] = slow_manifold_charge(m, x, voltage_v)
         self.reset(x)
         self.time_s = time_s
         self.voltage_v = float(voltage_v)
+        if self.fast:
+            self._lift()
 
     # ------------------------------------------------------------ process noise
     def _process_noise(self, gam_u, gam_p, dU):
@@ -213,7 +252,63 @@ class HaselEKF:
         return Qd
 
     # ------------------------------------------------------------ predict
+    def _predict_one_fast(self, U, flags, dU=0.0):
+        """One step on the reduced state: mean by the fast path's integrator, covariance
+        by the ZOH discretisation of the reduced model linearised at the step's midpoint."""
+        z, du, lin = self.z, self.d_u, self.lin
+        z_new = None
+        try:
+            z_new = self.fs.advance(z, U, lin.h, du)
+        except (ConvergenceError, ModelInputError):
+            flags.add("integrator_fallback")
+        if z_new is not None and not np.all(np.isfinite(z_new)):
+            z_new = None
+        if z_new is not None:
+            # midpoint linearisation: at rest dC/dtheta = 0 would hide the voltage's effect
+            Phi, _, gam_u, gam_p = lin.discretize(0.5 * (z + z_new), U, du)
+        else:
+            Phi, dz_euler, gam_u, gam_p = lin.discretize(z, U, du)
+            z_new = z.copy()
+            z_new[:3] += dz_euler.reshape(3, self.n)
+        self.z = z_new
+        N = lin.size
+        F = self._F
+        F[:N, :N] = Phi
+        if self.cfg.estimate_disturbance:
+            F[:N, -1] = gam_p.sum(axis=1)
+        cfg = self.cfg
+        var_u = cfg.voltage_std_v ** 2 + dU * dU / 12.0
+        Qd = self._Qd_const.copy()
+        Qd[:N, :N] += var_u * np.outer(gam_u, gam_u)
+        if cfg.torque_noise_nm_rt_s > 0:
+            Qd[:N, :N] += (cfg.torque_noise_nm_rt_s ** 2 / lin.h) * (gam_p @ gam_p.T)
+        P = F @ self.Pr @ F.T + Qd
+        self.Pr = 0.5 * (P + P.T)
+        self._var_u = var_u
+
+    def _lift(self):
+        """Full state x and covariance P (full layout) from the reduced z, Pr.
+
+        Q = C V_C also follows the voltage sample's own noise (its variance is added
+        to the charge block; its correlation with the reduced state's error, through
+        the last prediction, is neglected)."""
+        N, n = self.lin.size, self.n
+        x, T, t_u = self.lin.lift(self.z, self.voltage_v)
+        self.x = x
+        self._Tl = T
+        P = np.empty((self.nz, self.nz))
+        TP = T @ self.Pr[:N, :N]
+        P[:self.nx, :self.nx] = TP @ T.T + self.cfg.voltage_std_v ** 2 * np.outer(t_u, t_u)
+        if self.cfg.estimate_disturbance:
+            c = T @ self.Pr[:N, -1]
+            P[:self.nx, -1] = c
+            P[-1, :self.nx] = c
+            P[-1, -1] = self.Pr[-1, -1]
+        self.P = P
+
     def _predict_one(self, U, flags, dU=0.0):
+        if self.fast:
+            return self._predict_one_fast(U, flags, dU)
         x, du = self.x, self.d_u
         x_new = None
         if self.cfg.prediction == "fitted_dg":
@@ -253,6 +348,8 @@ class HaselEKF:
     # ------------------------------------------------------------ update
     def _scalar_update(self, innovation, Hrow, var, flags, what):
         """Gated scalar update; returns the NIS (accepted or not)."""
+        if self.fast:
+            return self._scalar_update_fast(innovation, Hrow, var, flags)
         PH = self.P @ Hrow
         S = float(Hrow @ PH) + var
         nis = innovation * innovation / S
@@ -267,6 +364,33 @@ class HaselEKF:
         P = self.P - np.outer(K, PH)
         self.P = 0.5 * (P + P.T)
         self._project()
+        return nis, True
+
+    def _reduced_row(self, Hrow):
+        """A full-layout measurement row in the reduced coordinates (chain rule through
+        the lift of the current state)."""
+        N = self.lin.size
+        Hr = np.zeros(self.nr)
+        Hr[:N] = Hrow[:self.nx] @ self._Tl
+        if self.cfg.estimate_disturbance:
+            Hr[-1] = Hrow[-1]
+        return Hr
+
+    def _scalar_update_fast(self, innovation, Hrow, var, flags):
+        PH = self.Pr @ Hrow
+        S = float(Hrow @ PH) + var
+        nis = innovation * innovation / S
+        if not np.isfinite(nis) or nis > self._gate:
+            flags.add("outlier_rejected")
+            return nis, False
+        K = PH / S
+        dz = K * innovation
+        N = self.lin.size
+        self.z[:3] += dz[:N].reshape(3, self.n)
+        if self.cfg.estimate_disturbance:
+            self.d_u += dz[-1]
+        P = self.Pr - np.outer(K, PH)
+        self.Pr = 0.5 * (P + P.T)
         return nis, True
 
     def _project(self):
@@ -342,8 +466,14 @@ class HaselEKF:
         nis = float("nan")
         h = _finite_or_none(tip_m)
         if tip_valid and h is not None:
-            nis, ok = self._scalar_update(h - self.model.tip_m(self.x), self._tip_row(),
-                                          cfg.tip_std_m ** 2, flags, "tip")
+            if self.fast:
+                th = self.z[0]
+                Hr = np.zeros(self.nr)
+                Hr[:self.n] = self.model.geometry.tip_gradient(th)
+                innov = h - self.model.geometry.tip(th)
+            else:
+                Hr, innov = self._tip_row(), h - self.model.tip_m(self.x)
+            nis, ok = self._scalar_update(innov, Hr, cfg.tip_std_m ** 2, flags, "tip")
             self._rejections = 0 if ok else self._rejections + 1
             if ok:
                 if len(self._nis) == self._nis.maxlen:
@@ -354,11 +484,23 @@ class HaselEKF:
             flags.add("dropout")
         cur = _finite_or_none(current_a)
         if cfg.use_current and current_valid and cur is not None:
+            if self.fast:
+                self._lift()
             y, Hy = self._current_row()
+            if self.fast:
+                Hy = self._reduced_row(Hy)
             self._scalar_update(cur - y, Hy, cfg.current_std_a ** 2, flags, "current")
         diverged = self._check_divergence(h, U, t)
         if diverged:
             flags.add("diverged")
+        if self.fast:
+            ok = np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.Pr)) and \
+                np.isfinite(self.d_u)
+            if ok:
+                self._lift()
+                ok = np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))
+            if not ok:
+                self.x = np.full(self.nx, np.nan)
         if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
             # never hand out garbage: restart at the last tip seen (or rest)
             self._restart(h if h is not None else 0.0, U, t)
@@ -377,11 +519,13 @@ class HaselEKF:
             # re-acquire: theta from the measured tip (equal links), l_p on the curve,
             # p = 0, Q on the slow manifold; phi and d_u kept; initial covariance
             if tip_m is not None:
-                phi, du = self.x[self.i_ph].copy(), self.d_u
-                self.initialize_from_measurement(tip_m, U, time_s=t)
-                self.x[self.i_ph] = phi
-                self.x[self.i_q] = slow_manifold_charge(self.model, self.x, U)
+                phi = (self.z[2] if self.fast else self.x[self.i_ph]).copy()
+                du = self.d_u
+                self.initialize_from_measurement(tip_m, U, time_s=t, phi=phi)
                 self.d_u = du
+            elif self.fast:
+                P0 = self.initial_covariance(self.x)
+                self.Pr = self.Pr + P0[np.ix_(self._sel, self._sel)]
             else:
                 self.P = self.P + self.initial_covariance(self.x)
             self._rejections = 0
@@ -395,8 +539,12 @@ class HaselEKF:
     def _estimate(self, t, U, nis, flags, diverged) -> Estimate:
         P = self.P
         d = np.sqrt(np.maximum(np.diagonal(P), 0.0))
-        H = self._tip_row()
-        tip_var = float(H @ P @ H)
+        if self.fast:
+            Ht = self.model.geometry.tip_gradient(self.z[0])
+            tip_var = float(Ht @ self.Pr[:self.n, :self.n] @ Ht)
+        else:
+            H = self._tip_row()
+            tip_var = float(H @ P @ H)
         status = "+".join(sorted(flags)) if flags else "ok"
         return Estimate(
             time_s=t, x=self.x.copy(), covariance=P[:self.nx, :self.nx].copy(),

@@ -213,3 +213,163 @@ class StepLinearization:
         Z[self.i_p, N + 2 + np.arange(self.n)] = h
         eZ = expm(Z)
         return eZ[:N, :N], eZ[:N, N], eZ[:N, N + 1], eZ[:N, N + 2:]
+
+
+# ---------------------------------------------------------------- the fast path's model
+try:  # numba compiles the finite-difference Jacobian when installed (as hasel_model.fast)
+    from numba import njit as _njit
+except ImportError:  # pragma: no cover - exercised only without numba
+    def _njit(*args, **kwargs):
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+from hasel_model.fast import FastSimulator  # noqa: E402
+from hasel_model.fast import kernel as _fast_kernel  # noqa: E402
+
+_fast_rhs = _fast_kernel.rhs
+
+#: filter rows of the reduced state: theta, p, phi (rows 0..2 of the fast path's (5, n) state)
+REDUCED_ROWS = 3
+
+
+# cache=False: numba's cache does not notice a change of the callee (hasel_model's kernel)
+@_njit(cache=False)
+def _reduced_jacobian(x, U, du, B, E, g_tip, CT, LPT, DLT, eps, eps_u, J, bu, f0):
+    """Central differences of the fast path's rhs in rows theta, p, phi (each perturbed
+    state alone: the links' coupling is kept), into J (3n, 3n); dF/dU into bu (3n,);
+    the rhs at x into f0 (3n,)."""
+    n = x.shape[1]
+    xp = x.copy()
+    fp = np.empty((5, n))
+    fm = np.empty((5, n))
+    aux = np.empty((4, n))
+    _fast_rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, fp, aux)
+    for s in range(REDUCED_ROWS):
+        for i in range(n):
+            f0[s * n + i] = fp[s, i]
+    for r in range(REDUCED_ROWS):
+        h = eps[r]
+        for j in range(n):
+            xp[r, j] = x[r, j] + h
+            _fast_rhs(xp, U, du, B, E, g_tip, CT, LPT, DLT, fp, aux)
+            xp[r, j] = x[r, j] - h
+            _fast_rhs(xp, U, du, B, E, g_tip, CT, LPT, DLT, fm, aux)
+            xp[r, j] = x[r, j]
+            for s in range(REDUCED_ROWS):
+                for i in range(n):
+                    J[s * n + i, r * n + j] = (fp[s, i] - fm[s, i]) / (2.0 * h)
+    _fast_rhs(x, U + eps_u, du, B, E, g_tip, CT, LPT, DLT, fp, aux)
+    _fast_rhs(x, U - eps_u, du, B, E, g_tip, CT, LPT, DLT, fm, aux)
+    for s in range(REDUCED_ROWS):
+        for i in range(n):
+            bu[s * n + i] = (fp[s, i] - fm[s, i]) / (2.0 * eps_u)
+
+
+class ReducedStepLinearization:
+    """ZOH discretisation of the fast path's model (hasel_model.fast) on the reduced
+    filter state z = [theta, p, phi] (3n).
+
+    On that model l_p = f(theta) (invariant curve) and Q = C(theta, f(theta)) V_C
+    (quasi-static charge) are functions of z and U, so the filter needs neither as a
+    state; the nanosecond R*C mode is gone and the fastest mode left is b/M
+    (~5.6e3 1/s). The continuous Jacobian is a central difference of the compiled
+    rhs (the p row is linear in p, quadratic in phi and U, so those columns are exact
+    up to round-off); one ``expm`` of the augmented (3n + 2 + n) matrix
+    h [[A, f, b_U, e_p,1..e_p,n], [0, 0]], diagonally scaled to physical units, gives
+    Phi = exp(hA), h phi_1(hA) f, dz'/dU and dz'/dtau_i.
+
+    Parameters
+    ----------
+    model : HaselModel
+        Base model (no extensions).
+    dt_s : float
+        Step size, s.
+    """
+
+    def __init__(self, model: HaselModel, dt_s: float):
+        if not isinstance(model, HaselModel):
+            raise TypeError(f"model must be a HaselModel, got {type(model).__name__}")
+        if model.extensions:
+            raise UnsupportedModelError(
+                "the estimator's linearisation supports the base model only; got extensions "
+                f"{[e.name for e in model.extensions]}")
+        self.model = model
+        self.fs = fs = FastSimulator(model.params)
+        self.n = n = model.n
+        self.size = N = REDUCED_ROWS * n
+        self.set_step(dt_s)
+        p = model.params
+        M = float(np.min(model.M))
+        # perturbations: theta 1 urad; p and phi enter (at most) quadratically
+        self._eps = np.array([1e-6, M * 1e-3, 1.0])
+        self._eps_u = 1.0
+        self._J = np.empty((N, N))
+        self._bu = np.empty(N)
+        self._f0 = np.empty(N)
+        self.n_aug = 2 + n
+        # diagonal scaling of the augmented matrix: theta in rad, p as M * (rad/s),
+        # phi in L * 1 kV / (R + r_L), U per kV, torques per mN*m
+        phis = float(np.min(p.L)) * 1e3 / float(np.max(p.R + p.r_L))
+        self._D = np.concatenate([np.ones(n), np.full(n, M * 1e2), np.full(n, phis),
+                                  [1.0, 1e-3], np.full(n, 1e-3)])
+        self._Z = np.zeros((N + self.n_aug, N + self.n_aug))
+        self._ix_p = np.arange(n, 2 * n)
+        self._C, self._R, self._L = None, np.asarray(p.R, float), np.asarray(p.L, float)
+
+    def set_step(self, dt_s: float) -> None:
+        """Change the step size, s."""
+        StepLinearization.set_step(self, dt_s)
+
+    def jacobian(self, z5, voltage_v: float, d_u: float = 0.0):
+        """(A (3n, 3n), dF/dU (3n,), F (3n,)) of the fast path's rhs at the (5, n) state."""
+        fs = self.fs
+        _reduced_jacobian(np.ascontiguousarray(z5, dtype=float), float(voltage_v), float(d_u),
+                          fs.B, fs.E, fs.g, fs.CT, fs.LPT, fs.DLT, self._eps, self._eps_u,
+                          self._J, self._bu, self._f0)
+        return self._J, self._bu, self._f0
+
+    def discretize(self, z5, voltage_v: float, d_u: float = 0.0):
+        """ZOH discretisation over one step h at the (5, n) state z5.
+
+        Returns
+        -------
+        Phi : (3n, 3n) dz'/dz = exp(hA)
+        dz_euler : (3n,) h phi_1(hA) F(z): the exponential Rosenbrock-Euler increment
+        gam_u : (3n,) dz'/dU per volt
+        gam_p : (3n, n) dz'/dtau_i per N*m of a torque on link i held over the step
+        """
+        N, n, h, D = self.size, self.n, self.h, self._D
+        A, bu, f0 = self.jacobian(z5, voltage_v, d_u)
+        Z = self._Z
+        Z[:N, :N] = (h * A) * (D[None, :N] / D[:N, None])
+        Z[:N, N] = (h * D[N]) * f0 / D[:N]
+        Z[:N, N + 1] = (h * D[N + 1]) * bu / D[:N]
+        Z[self._ix_p, N + 2 + np.arange(n)] = h * D[N + 2:] / D[self._ix_p]
+        eZ = expm(Z)
+        eZ = eZ[:N] * (D[:N, None] / D[None, :])
+        return eZ[:, :N], eZ[:, N], eZ[:, N + 1], eZ[:, N + 2:]
+
+    def lift(self, z5, voltage_v: float):
+        """The full state [theta, l_p, p, phi, Q] of z5 under U, its Jacobian T = dx/dz
+        (5n, 3n) and dx/dU (5n,) (only the Q rows: Q = C V_C follows U at once)."""
+        m, fs, n = self.model, self.fs, self.n
+        z5 = np.ascontiguousarray(z5, dtype=float)
+        _, aux = fs.derivative(z5, voltage_v)
+        th, lp, VC, ga = z5[0], aux[3], aux[1], aux[2]
+        geo = m.geometry.evaluate(th, lp)
+        _, dga = m.geometry.input_gain(th)
+        C = geo.C
+        x = np.concatenate([th, lp, z5[1], z5[2], C * VC])
+        T = np.zeros((5 * n, self.size))
+        k = np.arange(n)
+        T[k, k] = 1.0                                   # theta
+        T[n + k, k] = geo.d                             # l_p = f(theta), f' = d
+        T[2 * n + k, n + k] = 1.0                       # p
+        T[3 * n + k, 2 * n + k] = 1.0                   # phi
+        # Q = C(theta, f(theta)) V_C, V_C = ga(theta) U - R phi / L (base model)
+        T[4 * n + k, k] = (geo.C_theta + geo.C_lp * geo.d) * VC + C * dga * float(voltage_v)
+        T[4 * n + k, 2 * n + k] = -C * self._R / self._L
+        t_u = np.zeros(5 * n)
+        t_u[4 * n:] = C * ga
+        return x, T, t_u

@@ -1,4 +1,7 @@
-"""The estimator core: convergence, consistency (NEES), dropouts, outliers, divergence."""
+"""The estimator core: convergence, consistency (NEES), dropouts, outliers, divergence.
+
+Every statistical test runs on the full-state filter (``fitted_dg``) and on the
+reduced fast-path filter (``fast``, the default), with the same assertions."""
 from __future__ import annotations
 
 import numpy as np
@@ -27,7 +30,7 @@ def step_truth():
     return truth_run(lambda k: U_STEP if k * DT >= 0.02 else 0.0, 0.8, DT)
 
 
-@pytest.mark.parametrize("prediction", ["exponential_euler", "fitted_dg"])
+@pytest.mark.parametrize("prediction", ["exponential_euler", "fitted_dg", "fast"])
 def test_converges_from_wrong_initial_state(step_truth, prediction):
     t, X, tips, V = step_truth
     cfg = _cfg(prediction=prediction)
@@ -49,7 +52,8 @@ def test_converges_from_wrong_initial_state(step_truth, prediction):
     assert 0.2 < np.sqrt(np.mean(tip_err[late] ** 2)) / np.mean(tip_std) < 3.0
 
 
-def test_nees_consistent_with_reported_std_devs():
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_nees_consistent_with_reported_std_devs(prediction):
     """Truth and filter share the noise model (initial error drawn from the prior,
     voltage-monitor noise as input noise, laser noise; no torque noise, since the
     model's integrator does not converge on every step of a random-walk torque).
@@ -61,7 +65,7 @@ def test_nees_consistent_with_reported_std_devs():
     The full-covariance NEES is not used: the slow manifold (theta tied to phi
     and U) makes the covariance nearly singular in a few directions, where
     second-order model errors dominate it (docs/estimation.md)."""
-    cfg = _cfg(estimate_disturbance=False, torque_noise_nm_rt_s=0.0,
+    cfg = _cfg(prediction=prediction, estimate_disturbance=False, torque_noise_nm_rt_s=0.0,
                flux_noise_wb_per_rt_s=0.0, initial_theta_std_rad=3e-3,
                initial_phi_std_wb=2e3)
     instants = [int(s / DT) for s in (0.15, 0.3, 0.45, 0.6)]
@@ -90,9 +94,10 @@ def test_nees_consistent_with_reported_std_devs():
     assert lo <= sq.mean() <= hi, f"mean normalised error squared {sq.mean():.2f} not in [{lo:.2f}, {hi:.2f}]"
 
 
-def test_laser_dropout_of_100ms_recovers(step_truth):
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_laser_dropout_of_100ms_recovers(step_truth, prediction):
     t, X, tips, V = step_truth
-    cfg = _cfg()
+    cfg = _cfg(prediction=prediction)
     valid = np.ones(len(t), bool)
     drop = (t >= 0.05) & (t < 0.15)       # during the step's transient
     valid[drop] = False
@@ -113,9 +118,10 @@ def test_laser_dropout_of_100ms_recovers(step_truth):
     assert not any(e.diverged for e in est)
 
 
-def test_injected_outliers_are_rejected(step_truth):
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_injected_outliers_are_rejected(step_truth, prediction):
     t, X, tips, V = step_truth
-    cfg = _cfg()
+    cfg = _cfg(prediction=prediction)
     rng = np.random.default_rng(3)
     offset = np.zeros(len(t))
     glitch = rng.choice(np.arange(int(0.1 / DT), len(t)), size=20, replace=False)
@@ -134,11 +140,12 @@ def test_injected_outliers_are_rejected(step_truth):
     assert not any(e.diverged for e in est)
 
 
-def test_persistent_jump_is_flagged_and_reacquired(step_truth):
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_persistent_jump_is_flagged_and_reacquired(step_truth, prediction):
     """A laser re-zeroed by 3 mm is no outlier: after max_consecutive_rejections the
     filter flags divergence, re-inflates its covariance and follows the new value."""
     t, X, tips, V = step_truth
-    cfg = _cfg()
+    cfg = _cfg(prediction=prediction)
     offset = np.where(t >= 0.5, 3e-3, 0.0)
     ekf = HaselEKF(MODEL, cfg)
     est = filter_run(ekf, t, tips, V, np.random.default_rng(5), cfg, tip_offset=offset)
@@ -150,9 +157,10 @@ def test_persistent_jump_is_flagged_and_reacquired(step_truth):
     assert np.mean([abs(e.tip_m - (tips[-1] + 3e-3)) for e in tail]) < 5 * cfg.tip_std_m
 
 
-def test_bad_samples_do_not_break_the_filter(step_truth):
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_bad_samples_do_not_break_the_filter(step_truth, prediction):
     t, X, tips, V = step_truth
-    cfg = _cfg()
+    cfg = _cfg(prediction=prediction)
     ekf = HaselEKF(MODEL, cfg)
     ekf.step(t[1], tips[1], True, V[1])
     e = ekf.step(t[2], float("nan"), True, float("inf"))
@@ -170,6 +178,7 @@ def test_config_is_validated():
         EstimatorConfig(tip_std_m=-1.0)
     with pytest.raises(ConfigError, match="prediction must be one of"):
         EstimatorConfig(prediction="rk4")
+    assert EstimatorConfig().prediction == "fast"
     with pytest.raises(ConfigError, match="unknown estimator setting"):
         EstimatorConfig.from_dict({"tip_noise": 1.0})
     with pytest.raises(ConfigError, match="must be true or false"):
