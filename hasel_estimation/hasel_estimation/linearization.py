@@ -233,6 +233,27 @@ _fast_rhs = _fast_kernel.rhs
 REDUCED_ROWS = 3
 
 
+#: a change of d_u smaller than this between two advances is no jump, N*m (see below)
+DU_JUMP_NM = 1e-3
+
+
+class EstimatorSimulator(FastSimulator):
+    """FastSimulator whose step-size memory survives the filter's small d_u corrections.
+
+    ``FastSimulator.advance`` restarts from its first step size (1e-5 s) whenever d_u
+    differs from the previous call; the filter's d_u estimate changes a little at
+    every sample, which would cost ~2-3x the integrator's work per update. Changes
+    below :data:`DU_JUMP_NM` keep the memory. Only the first trial step depends on
+    it: the local error control is the same, so the result is as accurate.
+    """
+
+    def advance(self, x, voltage_v, duration_s, d_u=0.0):
+        last = getattr(self, "_last_u", None)
+        if last is not None and abs(float(d_u) - last[1]) < DU_JUMP_NM:
+            self._last_u = (last[0], float(d_u))
+        return super().advance(x, voltage_v, duration_s, d_u)
+
+
 # cache=False: numba's cache does not notice a change of the callee (hasel_model's kernel)
 @_njit(cache=False)
 def _reduced_jacobian(x, U, du, B, E, g_tip, CT, LPT, DLT, eps, eps_u, J, bu, f0):
@@ -295,7 +316,7 @@ class ReducedStepLinearization:
                 "the estimator's linearisation supports the base model only; got extensions "
                 f"{[e.name for e in model.extensions]}")
         self.model = model
-        self.fs = fs = FastSimulator(model.params)
+        self.fs = fs = EstimatorSimulator(model.params)
         self.n = n = model.n
         self.size = N = REDUCED_ROWS * n
         self.set_step(dt_s)
@@ -313,13 +334,34 @@ class ReducedStepLinearization:
         phis = float(np.min(p.L)) * 1e3 / float(np.max(p.R + p.r_L))
         self._D = np.concatenate([np.ones(n), np.full(n, M * 1e2), np.full(n, phis),
                                   [1.0, 1e-3], np.full(n, 1e-3)])
-        self._Z = np.zeros((N + self.n_aug, N + self.n_aug))
-        self._ix_p = np.arange(n, 2 * n)
-        self._C, self._R, self._L = None, np.asarray(p.R, float), np.asarray(p.L, float)
+        self._R, self._L = np.asarray(p.R, float), np.asarray(p.L, float)
+        self._prepare()
+        # the lift's Jacobian: constant entries once, the state-dependent diagonals by
+        # flat index
+        self._T0 = np.zeros((5 * n, N))
+        k = np.arange(n)
+        for r, c in ((0, 0), (2, 1), (3, 2)):          # theta, p, phi
+            self._T0[r * n + k, c * n + k] = 1.0
+        self._t_lp = np.ravel_multi_index((n + k, k), self._T0.shape)
+        self._t_qth = np.ravel_multi_index((4 * n + k, k), self._T0.shape)
+        self._t_qph = np.ravel_multi_index((4 * n + k, 2 * n + k), self._T0.shape)
 
     def set_step(self, dt_s: float) -> None:
         """Change the step size, s."""
         StepLinearization.set_step(self, dt_s)
+        if hasattr(self, "_D"):
+            self._prepare()
+
+    def _prepare(self):
+        """Scaled constant parts of the augmented matrix for the current step."""
+        N, n, h, D = self.size, self.n, self.h, self._D
+        self._Z = np.zeros((N + self.n_aug, N + self.n_aug))
+        ip = np.arange(n, 2 * n)
+        self._Z[ip, N + 2 + np.arange(n)] = h * D[N + 2:] / D[ip]   # torques act on p
+        self._sA = h * D[None, :N] / D[:N, None]
+        self._sf = h * D[N] / D[:N]
+        self._su = h * D[N + 1] / D[:N]
+        self._sout = D[:N, None] / D[None, :]
 
     def jacobian(self, z5, voltage_v: float, d_u: float = 0.0):
         """(A (3n, 3n), dF/dU (3n,), F (3n,)) of the fast path's rhs at the (5, n) state."""
@@ -339,15 +381,13 @@ class ReducedStepLinearization:
         gam_u : (3n,) dz'/dU per volt
         gam_p : (3n, n) dz'/dtau_i per N*m of a torque on link i held over the step
         """
-        N, n, h, D = self.size, self.n, self.h, self._D
+        N = self.size
         A, bu, f0 = self.jacobian(z5, voltage_v, d_u)
         Z = self._Z
-        Z[:N, :N] = (h * A) * (D[None, :N] / D[:N, None])
-        Z[:N, N] = (h * D[N]) * f0 / D[:N]
-        Z[:N, N + 1] = (h * D[N + 1]) * bu / D[:N]
-        Z[self._ix_p, N + 2 + np.arange(n)] = h * D[N + 2:] / D[self._ix_p]
-        eZ = expm(Z)
-        eZ = eZ[:N] * (D[:N, None] / D[None, :])
+        np.multiply(A, self._sA, out=Z[:N, :N])
+        np.multiply(f0, self._sf, out=Z[:N, N])
+        np.multiply(bu, self._su, out=Z[:N, N + 1])
+        eZ = expm(Z)[:N] * self._sout
         return eZ[:, :N], eZ[:, N], eZ[:, N + 1], eZ[:, N + 2:]
 
     def lift(self, z5, voltage_v: float):
@@ -361,15 +401,12 @@ class ReducedStepLinearization:
         _, dga = m.geometry.input_gain(th)
         C = geo.C
         x = np.concatenate([th, lp, z5[1], z5[2], C * VC])
-        T = np.zeros((5 * n, self.size))
-        k = np.arange(n)
-        T[k, k] = 1.0                                   # theta
-        T[n + k, k] = geo.d                             # l_p = f(theta), f' = d
-        T[2 * n + k, n + k] = 1.0                       # p
-        T[3 * n + k, 2 * n + k] = 1.0                   # phi
+        T = self._T0.copy()
+        Tf = T.reshape(-1)
+        Tf[self._t_lp] = geo.d                          # l_p = f(theta), f' = d
         # Q = C(theta, f(theta)) V_C, V_C = ga(theta) U - R phi / L (base model)
-        T[4 * n + k, k] = (geo.C_theta + geo.C_lp * geo.d) * VC + C * dga * float(voltage_v)
-        T[4 * n + k, 2 * n + k] = -C * self._R / self._L
+        Tf[self._t_qth] = (geo.C_theta + geo.C_lp * geo.d) * VC + C * dga * float(voltage_v)
+        Tf[self._t_qph] = -C * self._R / self._L
         t_u = np.zeros(5 * n)
         t_u[4 * n:] = C * ga
         return x, T, t_u
