@@ -7,8 +7,11 @@
    once on the true state, once on the estimator's output, same plant, same
    sensor noise model, same run. Prints settling time, RMS tip error in the
    disturbance windows, max |U|, and the estimator's RMS errors there.
-3. Cost per update (us), for both mean predictions, against one step of the
-   model's integrator measured in the same run.
+3. Cost per update (us) at 1 kHz (dt = 1 ms, the issue-7 budget: <= 1000 us for
+   n = 4), for the three predictions (``fast``, ``fitted_dg``,
+   ``exponential_euler``), against one step of the model's DG integrator and one
+   1 ms advance of the fast path, measured in the same run: median and minimum
+   over 7 blocks of 200 updates (the machine is shared; the median is the figure).
 
 Sensor model: laser noise 10 um, voltage-monitor noise 5 V (the estimator's
 defaults); the monitor reads the voltage applied to the plant (U + d_a).
@@ -17,7 +20,10 @@ Rate: 500 Hz for plant sampling, estimator and controller (--rate 1000 for 1 kHz
 Ends with ``closed_loop_tip_error_ratio: X`` (estimator loop / true-state loop,
 RMS tip error during the disturbance windows).
 
-Usage: .venv/bin/python benchmarks/estimation.py [--rate HZ] [--quick]
+The accuracy parts (1, 2) run the filter with ``--prediction`` (default: the
+estimator's default, ``fast``).
+
+Usage: .venv/bin/python benchmarks/estimation.py [--rate HZ] [--quick] [--prediction P]
 """
 from __future__ import annotations
 
@@ -33,7 +39,7 @@ import numpy as np  # noqa: E402
 
 from hasel_control import Gains, IdaPbcController  # noqa: E402
 from hasel_control.closed_loop import step_metrics  # noqa: E402
-from hasel_model import (ConvergenceError, FittedDiscreteGradient, HaselModel, HaselParameters,  # noqa: E402
+from hasel_model import (FittedDiscreteGradient, HaselModel, HaselParameters,  # noqa: E402
                          inputs)
 from hasel_estimation.config import EstimatorConfig  # noqa: E402
 from hasel_estimation.ekf import HaselEKF  # noqa: E402
@@ -91,26 +97,20 @@ def errors(model, T, X, E, t_from):
 def closed_loop(model, cfg, duration_s, rng, use_estimator):
     dt = cfg.dt_s
     K = int(round(duration_s / dt))
-    integ = FittedDiscreteGradient(model, dt, refit_rtol=1e-2)   # as hasel_control.closed_loop
+    integ = FittedDiscreteGradient(model, dt)   # as hasel_control.closed_loop (defaults)
     ctl = IdaPbcController(model, Gains.node_rate())
     ctl.set_setpoint(H_STAR)
     ekf = HaselEKF(model, cfg) if use_estimator else None
     du_sig, da_sig = inputs.Window(*DU), inputs.Window(*DA)
     x = model.rest_state()
-    prev = None
     xin = x
     tips, U, T, X, E = [], [], [], [], []
     for k in range(K):
         out = ctl.compute(xin, dt)
         a, b = k * dt, (k + 1) * dt
         da = da_sig.mean(a, b)
-        try:
-            xn, _ = integ.step(x, out.voltage_v, d_u=du_sig.mean(a, b), d_a=da,
-                               x_guess=None if prev is None else 2 * x - prev)
-        except ConvergenceError:       # the plant's Newton loop, warm start astray: retry cold
-            integ._newton = None
-            xn, _ = integ.step(x, out.voltage_v, d_u=du_sig.mean(a, b), d_a=da)
-        prev, x = x, xn
+        # as hasel_control.closed_loop: step_robust halves a step whose iteration fails
+        x, _ = integ.step_robust(x, out.voltage_v, d_u=du_sig.mean(a, b), d_a=da)
         tip = model.tip_m(x)
         if ekf is not None:
             e = ekf.step(b, tip + rng.normal() * cfg.tip_std_m, True,
@@ -126,42 +126,73 @@ def closed_loop(model, cfg, duration_s, rng, use_estimator):
     return np.array(T), np.array(tips), np.array(U), np.array(X), E
 
 
-def cost_us(model, cfg, x_eq, tip, n=300):
+def _blocks(fn, blocks=7, n=200):
+    """(median, min) us per call of fn(k) over blocks of n calls."""
+    per, k = [], 0
+    for _ in range(blocks):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn(k)
+            k += 1
+        per.append(1e6 * (time.perf_counter() - t0) / n)
+    return float(np.median(per)), float(np.min(per))
+
+
+def cost_us(model, cfg, x_eq, tip, blocks=7, n=200):
+    """Cost per update at the equilibrium for 8862 V, with sensor noise on both inputs."""
     ekf = HaselEKF(model, cfg, x0=x_eq)
+    rng = np.random.default_rng(7)
     for k in range(20):
         ekf.step(k * cfg.dt_s, tip, True, 8862.0)
-    t0 = time.perf_counter()
-    for k in range(20, 20 + n):
-        ekf.step(k * cfg.dt_s, tip, True, 8862.0)
-    return 1e6 * (time.perf_counter() - t0) / n
+
+    def one(k):
+        ekf.step((k + 20) * cfg.dt_s, tip + cfg.tip_std_m * rng.normal(), True,
+                 8862.0 + cfg.voltage_std_v * rng.normal())
+    return _blocks(one, blocks, n)
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--quick", action="store_true", help="shorter chirp, fig. 7 to 6 s")
+    ap.add_argument("--prediction", default=EstimatorConfig().prediction,
+                    help="prediction of the filter in the accuracy runs")
     args = ap.parse_args()
     model = HaselModel(HaselParameters.default(4))
-    cfg = EstimatorConfig(dt_s=1.0 / args.rate)
+    cfg = EstimatorConfig(dt_s=1.0 / args.rate, prediction=args.prediction)
     rng = np.random.default_rng(0)
     print(f"# estimator: {cfg.prediction}, {args.rate:g} Hz, laser {cfg.tip_std_m * 1e6:g} um, "
           f"voltage monitor {cfg.voltage_std_v:g} V, d_u estimated: {cfg.estimate_disturbance}")
+    print(f"# load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
-    # --- 3. cost first (quiet machine state matters)
+    # --- 3. cost first (quiet machine state matters), at 1 kHz: the issue-7 budget
     from hasel_model import EquilibriumSolver
+    from hasel_model.fast import FastSimulator
     eq = EquilibriumSolver(model).at_voltage(8862.0)
-    integ = FittedDiscreteGradient(model, cfg.dt_s)
-    x = eq.state.copy()
-    t0 = time.perf_counter()
-    for _ in range(300):
-        x, _ = integ.step(x, 8862.0)
-    base = 1e6 * (time.perf_counter() - t0) / 300
-    c_dg = cost_us(model, cfg, eq.state, eq.tip_m)
-    c_ee = cost_us(model, cfg.replace(prediction="exponential_euler"), eq.state, eq.tip_m)
-    print(f"cost_integrator_step_us: {base:.0f}")
-    print(f"cost_update_fitted_dg_us: {c_dg:.0f}  (ratio to one integrator step {c_dg / base:.2f})")
-    print(f"cost_update_exponential_euler_us: {c_ee:.0f}  (ratio {c_ee / base:.2f})")
-    print(f"fits_1kHz_budget: fitted_dg {c_dg < 1000}, exponential_euler {c_ee < 1000}")
+    ccfg = EstimatorConfig(dt_s=1e-3)
+    integ = FittedDiscreteGradient(model, ccfg.dt_s)
+    xs = [eq.state.copy()]
+
+    def dg_step(k):
+        xs[0], _ = integ.step(xs[0], 8862.0)
+    base, base_min = _blocks(dg_step, 3, 100)
+    fs = FastSimulator(model.params)
+    x5 = [fs.from_full(model, eq.state)]
+
+    def fast_step(k):
+        x5[0] = fs.advance(x5[0], 8862.0, ccfg.dt_s)
+    adv, adv_min = _blocks(fast_step)
+    print(f"cost_dg_integrator_step_us: {base:.0f} (min {base_min:.0f})")
+    print(f"cost_fast_advance_1ms_us: {adv:.0f} (min {adv_min:.0f})")
+    fits = {}
+    for pred in ("fast", "exponential_euler", "fitted_dg"):
+        c, c_min = cost_us(model, ccfg.replace(prediction=pred), eq.state, eq.tip_m,
+                           blocks=7 if pred != "fitted_dg" else 3,
+                           n=200 if pred != "fitted_dg" else 100)
+        fits[pred] = c <= 1000.0
+        print(f"cost_update_{pred}_us: {c:.0f} (min {c_min:.0f}; ratio to one DG step "
+              f"{c / base:.2f})")
+    print("fits_1kHz_budget: " + ", ".join(f"{k} {v}" for k, v in fits.items()))
 
     # --- 1. open-loop chirp
     dur = 2.0 if args.quick else 4.0
@@ -199,6 +230,7 @@ def main():
     print(f"fig7_estimator_statuses: {statuses}")
     print(f"wall_s: true-state loop {t1 - t0:.1f}, estimator loop {t2 - t1:.1f}")
     ratio = res["estimator"] / res["true_state"]
+    print(f"# load average at end: {os.getloadavg()[0]:.2f}")
     print(f"closed_loop_tip_error_ratio: {ratio:.4f}")
 
 
