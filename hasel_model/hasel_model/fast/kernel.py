@@ -31,12 +31,13 @@ TR-BDF2 (Bank et al. 1985; Hosea & Shampine, Appl. Numer. Math. 1996): an
 L-stable, stiffly accurate ESDIRK of order 2 with an embedded order-3 estimate
 (filtered through the iteration matrix, after Shampine), adaptive steps, and a
 cubic Hermite dense output at the requested times. Each implicit stage is solved
-by a simplified Newton iteration whose matrix is block-diagonal: one 5x5 block
+by a simplified Newton iteration whose matrix is block-diagonal (one 5x5 block
 per subsystem, from a finite-difference Jacobian that perturbs one state row of
-all subsystems at once (5 right-hand sides whatever n is). The only coupling it
-leaves out is gravity between links (~7 % of K_b), which slows the Newton
-iteration slightly but cannot change the converged solution. The cost is
-therefore linear in n.
+all subsystems at once: 5 right-hand sides whatever n is) plus the exact gravity
+coupling between links, a semiseparable matrix solved by Woodbury and an O(n)
+sweep (:func:`_solve`). Leaving that coupling out made long chains (n = 64: the
+base joint carries ~35 K_b of gravity stiffness) fail Newton and shrink the steps.
+The cost per step is linear in n.
 
 Inputs are zero-order-hold knots ``(tu, u, d_u)``. Each implicit stage takes the
 exact mean of the held signals over its share of the step ([t, t + gamma h] for
@@ -369,8 +370,10 @@ def _zoh_mean(tu, uu, cum, a, b):
 
 
 @njit(cache=True)
-def _jacobian(x, f0, U, du, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux):
-    """Block-diagonal finite-difference Jacobian J (n, 5, 5), one row of all blocks at once.
+def _jacobian(x, f0, U, du, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux, GR):
+    """Block-diagonal finite-difference Jacobian J (n, 5, 5), one row of all blocks at once,
+    without the gravity coupling between links, whose coefficients
+    c_j = (grav_j + m_L g l_j) cos(phi_j) go to GR[0] (see :func:`_solve`).
 
     ``f0`` is scratch: the base f(x) is evaluated here, never taken from a stage
     (a stage derivative (z - psi) / (h d) differs from f(z) by the Newton residual,
@@ -389,10 +392,51 @@ def _jacobian(x, f0, U, du, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux):
             eps = xp[r, i] - x[r, i]
             for q in range(S):
                 J[i, q, r] = (fp[q, i] - f0[q, i]) / eps
+        if r == 0:
+            # The theta column saw every link's gravity at once: the p row of block i
+            # holds sum_k G_ik eps_k / eps_i, G_ik = -sum_{j >= max(i,k)} c_j. Remove it
+            # all (the exact coupling, diagonal included, enters through _solve).
+            acc = 0.0
+            for j in range(n):
+                acc += x[0, j]
+                GR[0, j] = (B[16, j] + E[7] * g_tip * B[15, j]) * math.cos(acc)
+                GR[2, j] = xp[0, j] - x[0, j]          # eps_j (scratch)
+            cum = 0.0
+            for j in range(n):
+                cum += GR[2, j]
+                GR[3, j] = GR[0, j] * cum              # c_j * sum_{k <= j} eps_k
+            tail = 0.0
+            for i in range(n - 1, -1, -1):
+                tail += GR[3, i]
+                J[i, 1, 0] += tail / GR[2, i]
 
 
 @njit(cache=True)
-def _factor(J, hd, LU, piv):
+def _factor(J, hd, LU, piv, GR):
+    """LU (partial pivoting) of every block of I - hd J, and the O(n) factorisation of
+    the gravity coupling (see :func:`_solve`) into GR."""
+    _factor_blocks(J, hd, LU, piv)
+    n = J.shape[0]
+    e = np.zeros((S, 1))
+    beta = 0.0
+    for i in range(n):
+        for a in range(S):
+            e[a, 0] = 0.0
+        e[1, 0] = 1.0
+        _solve_blocks_one(LU, piv, i, e)
+        for a in range(S):
+            GR[5 + a, i] = e[a, 0]                 # g_i = D_i^-1 e_p
+        gam = e[0, 0]
+        hc = hd * GR[0, i]
+        GR[1, i] = hc
+        den = 1.0 + hc * (gam + beta)               # the sweep's pivots (b-independent)
+        GR[4, i] = den
+        GR[2, i] = gam
+        beta = (beta + gam) / den
+
+
+@njit(cache=True)
+def _factor_blocks(J, hd, LU, piv):
     """LU (partial pivoting) of every block of I - hd J."""
     n = J.shape[0]
     for i in range(n):
@@ -421,7 +465,69 @@ def _factor(J, hd, LU, piv):
 
 
 @njit(cache=True)
-def _solve(LU, piv, v):
+def _solve_blocks_one(LU, piv, i, v):
+    """In place: v[:, 0] <- D_i^-1 v[:, 0] for block i."""
+    y = np.empty(S)
+    for a in range(S):
+        y[a] = v[a, 0]
+    for k in range(S):
+        pk = piv[i, k]
+        if pk != k:
+            tmp = y[k]
+            y[k] = y[pk]
+            y[pk] = tmp
+    for a in range(1, S):
+        for b in range(a):
+            y[a] -= LU[i, a, b] * y[b]
+    for a in range(S - 1, -1, -1):
+        for b in range(a + 1, S):
+            y[a] -= LU[i, a, b] * y[b]
+        y[a] /= LU[i, a, a]
+    for a in range(S):
+        v[a, 0] = y[a]
+
+
+@njit(cache=True)
+def _solve(LU, piv, v, GR):
+    """In place: v (5, n) <- W^-1 v, W = D + hd P A diag(c) A^T P^T.
+
+    D is the block-diagonal part (I - hd J_blocks), and the second term the gravity
+    coupling: dp_i'/dtheta_k = -sum_{j >= max(i,k)} c_j, i.e. -A diag(c) A^T with
+    A_ij = [i <= j]. By Woodbury, W^-1 = D^-1 - D^-1 U K^-1 C V D^-1 with U = P A,
+    V = A^T P^T, C = hd diag(c) and K = I + C V D^-1 U, K_mj = delta_mj
+    + hd c_m Gamma(min(m, j)), Gamma(m) = sum_{k <= m} gamma_k, gamma_k the theta
+    entry of g_k = D_k^-1 e_p. K t = b is solved in O(n) by a forward-backward
+    sweep over R_m = sum_{k <= m} gamma_k S_k, S_m = sum_{j >= m} t_j; and
+    D^-1 U t = g_i S_i per block. So the exact Newton step costs O(n).
+    """
+    _solve_blocks(LU, piv, v)                       # x = D^-1 v
+    n = LU.shape[0]
+    # b_m = hd c_m (V x)_m, (V x)_m = sum_{k <= m} x_theta,k; forward sweep for alpha
+    s = 0.0
+    alpha = 0.0
+    beta = 0.0
+    bvec = np.empty(n)
+    apv = np.empty(n)
+    for m in range(n):
+        s += v[0, m]
+        b = GR[1, m] * s
+        bvec[m] = b
+        den = GR[4, m]
+        apv[m] = alpha                              # alpha_{m-1}
+        gam = GR[2, m]
+        alpha = alpha + (beta + gam) * (b - GR[1, m] * alpha) / den
+        beta = (beta + gam) / den
+    # backward sweep: S_m = (S_{m+1} + b_m - hd c_m alpha_{m-1}) / den_m; y_i = g_i S_i
+    Snext = 0.0
+    for m in range(n - 1, -1, -1):
+        Sm = (Snext + bvec[m] - GR[1, m] * apv[m]) / GR[4, m]
+        for a in range(S):
+            v[a, m] -= GR[5 + a, m] * Sm
+        Snext = Sm
+
+
+@njit(cache=True)
+def _solve_blocks(LU, piv, v):
     """In place: v (5, n) <- blockwise (I - hd J)^-1 v."""
     n = LU.shape[0]
     y = np.empty(S)
@@ -459,7 +565,7 @@ def _wnorm(v, x, atol, rtol):
 
 @njit(cache=True)
 def _newton(z, psi, hd, U, du, B, E, g_tip, CT, LPT, DLT, LU, piv, atol, rtol, f, r, aux,
-            eta0):
+            eta0, GR):
     """Solve z = psi + hd f(z) in place (z holds the predictor).
 
     Returns (converged, iterations, eta): eta is the last contraction estimate.
@@ -472,7 +578,7 @@ def _newton(z, psi, hd, U, du, B, E, g_tip, CT, LPT, DLT, LU, piv, atol, rtol, f
         for q in range(S):
             for i in range(n):
                 r[q, i] = psi[q, i] + hd * f[q, i] - z[q, i]
-        _solve(LU, piv, r)
+        _solve(LU, piv, r, GR)
         for q in range(S):
             for i in range(n):
                 z[q, i] += r[q, i]
@@ -551,6 +657,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     J = np.empty((n, S, S))
     LU = np.empty((n, S, S))
     piv = np.empty((n, S), dtype=np.int64)
+    GR = np.zeros((5 + S, n))
     xp = np.empty((S, n))
     fp = np.empty((S, n))
     for q in range(S):
@@ -614,13 +721,13 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             n_rhs += 1
             need_k1 = False
         if need_jac:
-            _jacobian(x, r, u2, du2, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux)
+            _jacobian(x, r, u2, du2, B, E, g_tip, CT, LPT, DLT, scale, J, xp, fp, aux, GR)
             n_jac += 1
             n_rhs += S + 1
             need_jac = False
             h_fact = -1.0
         if hh != h_fact:
-            _factor(J, _D * hh, LU, piv)
+            _factor(J, _D * hh, LU, piv, GR)
             h_fact = hh
         # stage 2: trapezoid to t + gamma h
         for q in range(S):
@@ -628,7 +735,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
                 psi[q, i] = x[q, i] + _D * hh * k1[q, i]
                 xn[q, i] = x[q, i] + _GAMMA * hh * k1[q, i]
         ok, its, eta = _newton(xn, psi, _D * hh, u2, du2, B, E, g_tip, CT, LPT, DLT, LU,
-                               piv, atol, rtol, f, r, aux, eta)
+                               piv, atol, rtol, f, r, aux, eta, GR)
         n_rhs += its
         if ok:
             for q in range(S):
@@ -640,7 +747,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
                     psi[q, i] = x[q, i] + _W * hh * (k1[q, i] + k2[q, i])
                     xn[q, i] = x[q, i] + hh * (k1[q, i] + (k2[q, i] - k1[q, i]) / (2.0 * _GAMMA))
             ok, its, eta = _newton(xn, psi, _D * hh, u3, du3, B, E, g_tip, CT, LPT, DLT,
-                                   LU, piv, atol, rtol, f, r, aux, eta)
+                                   LU, piv, atol, rtol, f, r, aux, eta, GR)
             n_rhs += its
         if not ok:
             n_fail += 1
@@ -653,7 +760,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             for i in range(n):
                 k3[q, i] = (xn[q, i] - psi[q, i]) / (_D * hh)
                 err[q, i] = hh * (_E1 * k1[q, i] + _E2 * k2[q, i] + _E3 * k3[q, i])
-        _solve(LU, piv, err)
+        _solve(LU, piv, err, GR)
         en = _wnorm(err, xn, atol, rtol)
         fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
         if en > 1.0 and not fixed and not replay:
