@@ -162,5 +162,9 @@ from hasel_interfaces.msg import StateEstimate  # noqa: F401
 print("    ok: " + ", ".join(sorted(sys.argv[1:] + ["hasel_interfaces"])))
 EOF
 
+step "compile hasel_model's fast-path kernels (numba cache)"
+AMENT_PREFIX_PATH="$VENV" OPENBLAS_NUM_THREADS=1 "$PY" -c \
+    'from hasel_model.fast import warm_up; print(f"    compiled or loaded in {warm_up():.1f} s")'
+
 STEP="done"
 echo "==> [setup] workspace ready in .venv ($((SECONDS - T0)) s)"

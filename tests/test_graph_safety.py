@@ -73,24 +73,36 @@ def test_graph_rejects_bad_inputs_and_zeroes_without_controller(tmp_path, ros_en
             # (the command topic's subscribers: the sim and this test's own subscription)
             spin_until(lambda: cmd_pub.get_subscription_count() >= 2
                        and est_pub.get_subscription_count() >= 1, "bad publishers matched")
-            for v in (math.nan, math.inf, -math.inf, 1e9):
-                c = VoltageCommand()
-                c.voltage_v = v
-                cmd_pub.publish(c)
-            good = truth[-1]
-            wrong_len = StateEstimate(n=4, theta_rad=list(good.theta_rad)[:3],
-                                      l_p_m=list(good.l_p_m), p_nms=list(good.p_nms),
-                                      phi_wb=list(good.phi_wb), q_c=list(good.q_c))
-            wrong_n = StateEstimate(n=3, theta_rad=[0.0] * 3, l_p_m=[0.0] * 3, p_nms=[0.0] * 3,
-                                    phi_wb=[0.0] * 3, q_c=[0.0] * 3)
-            nan_est = StateEstimate(n=4, theta_rad=[math.nan] * 4, l_p_m=list(good.l_p_m),
-                                    p_nms=list(good.p_nms), phi_wb=list(good.phi_wb),
-                                    q_c=list(good.q_c))
-            for m in (wrong_len, wrong_n, nan_est):
-                m.header.stamp = good.header.stamp
-                est_pub.publish(m)
-            spin_until(lambda: status and status[-1].rejected_commands >= 3,
-                       "the sim counted the rejected commands")
+            def publish_bad():
+                for v in (math.nan, math.inf, -math.inf, 1e9):
+                    c = VoltageCommand()
+                    c.voltage_v = v
+                    cmd_pub.publish(c)
+                good = truth[-1]
+                wrong_len = StateEstimate(n=4, theta_rad=list(good.theta_rad)[:3],
+                                          l_p_m=list(good.l_p_m), p_nms=list(good.p_nms),
+                                          phi_wb=list(good.phi_wb), q_c=list(good.q_c))
+                wrong_n = StateEstimate(n=3, theta_rad=[0.0] * 3, l_p_m=[0.0] * 3, p_nms=[0.0] * 3,
+                                        phi_wb=[0.0] * 3, q_c=[0.0] * 3)
+                nan_est = StateEstimate(n=4, theta_rad=[math.nan] * 4, l_p_m=list(good.l_p_m),
+                                        p_nms=list(good.p_nms), phi_wb=list(good.phi_wb),
+                                        q_c=list(good.q_c))
+                for m in (wrong_len, wrong_n, nan_est):
+                    m.header.stamp = good.header.stamp
+                    est_pub.publish(m)
+
+            # Re-sent every second until counted: a publisher that sees its subscriber
+            # matched can still lose its first messages while the subscriber's side of
+            # discovery completes (seen once in a fresh-clone CI run under CPU load).
+            last_sent = [0.0]
+
+            def bad_counted():
+                if time.monotonic() - last_sent[0] > 1.0:
+                    publish_bad()
+                    last_sent[0] = time.monotonic()
+                return status and status[-1].rejected_commands >= 3
+
+            spin_until(bad_counted, "the sim counted the rejected commands")
             t_bad = _t(truth[-1].header.stamp)
             spin_until(lambda: _t(truth[-1].header.stamp) > t_bad + 0.05, "50 ms more sim time")
             ctl_log = "\n".join(runner.output("controller"))

@@ -7,7 +7,7 @@ See :mod:`hasel_model.fast.kernel` for the model reduction and the method, and
 """
 from .arrays import BASE, ELEMENT_SLOTS, STATE_ROWS, base_array, element_array
 from .kernel import HAVE_NUMBA
-from .simulator import DEFAULT_RTOL, FastRun, FastSimulator, elements_of
+from .simulator import DEFAULT_RTOL, FastRun, FastSimulator, elements_of, warm_up
 
 __all__ = ["BASE", "ELEMENT_SLOTS", "STATE_ROWS", "base_array", "element_array", "HAVE_NUMBA",
-           "DEFAULT_RTOL", "FastRun", "FastSimulator", "elements_of"]
+           "DEFAULT_RTOL", "FastRun", "FastSimulator", "elements_of", "warm_up"]

@@ -354,3 +354,24 @@ class FastSimulator:
             raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
         self._h_next = float(stats[0])
         return X[1].copy()
+
+
+def warm_up(n: int = 2) -> float:
+    """Compile (or load from numba's cache) every kernel function once; returns the
+    seconds it took. Setup calls it so that no test or node pays the compilation
+    (10-30 s on a busy 2-core machine) in the middle of its work."""
+    import time as _time
+
+    from ..parameters import HaselParameters
+    t0 = _time.perf_counter()
+    fs = FastSimulator(HaselParameters.default(n), {"creep.K_c": 0.01, "creep.tau_c": 1.0})
+    t = np.linspace(0.0, 0.01, 3)
+    run = fs.simulate(t, (np.array([0.0, 0.005]), np.array([1000.0, 2000.0])))
+    fs.simulate(t, 1000.0, steps=run.step_times_s)
+    x = fs.advance(fs.rest(), 1000.0, 1e-3)
+    fs.observe(run.states, np.full(t.size, 1000.0))
+    fs.current_a(x, 1000.0)
+    fs.tip_m(x)
+    fs.l_p(run.states[:, 0, :])
+    fs.quasistatic(0.01, np.full(4, 1000.0), k=2)
+    return _time.perf_counter() - t0
