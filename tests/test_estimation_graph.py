@@ -33,7 +33,7 @@ def test_graph_with_estimator_reaches_2cm(tmp_path, ros_env, ros_domain):
             node.exe = "hasel_estimator"
             node.ready = "READY"
             node.ready_timeout_s = 60.0
-            node.params = {"dt_s": 0.005, "prediction": "fitted_dg"}
+            node.params = {"dt_s": 0.005, "prediction": "fast"}
         if node.name == "sim":
             # the real estimator does not subscribe to the ground truth (only the recorder)
             node.params["startup_subscribers"] = [

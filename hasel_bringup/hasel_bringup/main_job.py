@@ -80,7 +80,7 @@ def _graph(args, run_dir: Path, bag_name: str, drop=(), sim_extra=()):
             node.exe = "hasel_estimator"
             node.ready = "READY"
             node.ready_timeout_s = 60.0
-            node.params = {"dt_s": 1.0 / args.sensor_rate_hz, "prediction": "fitted_dg"}
+            node.params = {"dt_s": 1.0 / args.sensor_rate_hz, "prediction": "fast"}
     return graph
 
 

@@ -85,6 +85,12 @@ class EstimatorNode(Node):
         self.publish_cov = bool(self.get_parameter("publish_covariance").value)
         self.cfg = EstimatorConfig.from_dict(
             {k: self.get_parameter(k).value for k in PARAMETERS})
+        # Compile the filter's kernels (numba) now, before READY, not on the first
+        # measurement: in a lock-step graph a first sample that waits ~1-10 s for the
+        # JIT stalls the loop while the sim runs on.
+        warm = HaselEKF(self.model, self.cfg)
+        for k in range(3):
+            warm.step((k + 1) * self.cfg.dt_s, 0.0, True, 500.0 * k)
         self.ekf = HaselEKF(self.model, self.cfg)
         self._fresh = True
         self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, QOS)
