@@ -130,7 +130,16 @@ def test_graph_rejects_bad_inputs_and_zeroes_without_controller(tmp_path, ros_en
     last_cmd_t = max(_t(c.header.stamp) for c in commands if _t(c.header.stamp) > 0)
     t_zero = next(_t(m.header.stamp) for m in truth
                   if _t(m.header.stamp) > last_cmd_t and m.voltage_v == 0.0)
-    bound = WATCHDOG_S + abs(v_before) / SLEW_V_PER_S + 2 * PERIOD_S
-    assert t_zero - last_cmd_t <= bound, (t_zero - last_cmd_t, bound)
+    # The ramp to 0 V starts from the voltage at the watchdog trip, which can exceed
+    # v_before: the slew-limited output may still be moving towards the last command
+    # while the watchdog runs (seen in a fresh-clone CI run: 80 ms against a bound of
+    # 74 ms computed from v_before = 1.4 kV).
+    v_trip = max([abs(m.voltage_v) for m in truth
+                  if last_cmd_t <= _t(m.header.stamp) <= t_zero] + [abs(v_before)])
+    # + 3 sensor periods of quantisation: the trip on the first tick with elapsed time
+    # strictly above the timeout, the ramp rounded up to whole ticks, and a sample that
+    # reports the voltage held over the period ending at it
+    bound = WATCHDOG_S + v_trip / SLEW_V_PER_S + 3 * PERIOD_S
+    assert t_zero - last_cmd_t <= bound, (t_zero - last_cmd_t, bound, v_trip)
     assert t_zero - last_cmd_t > WATCHDOG_S - 2 * PERIOD_S     # held until the watchdog fired
     assert "watchdog" in status[-1].fault_reason
