@@ -36,9 +36,18 @@ def _diagnose(tmp_path, kind, seed, duration_s=40.0):
     return d, json.loads(js.read_text())
 
 
-@pytest.mark.parametrize("kind,seed", [("retention", 99152950), ("creep", 11)])
-def test_hidden_effect_is_named(tmp_path, kind, seed):
-    d, out = _diagnose(tmp_path, kind, seed)
+#: (kind, seed, record length). The signal-chain seeds are the first random draws of
+#: benchmarks/discovery_rate.py (master seed 2024, 45 s records); these kinds were
+#: named in 2 of 2 draws there. Leakage and tip load are not here: they were found in
+#: 0 of 2 draws (open in issue 9), and friction in 1 of 2.
+CASES = [("retention", 99152950, 40.0), ("creep", 11, 40.0),
+         ("amplifier_bandwidth", 152720248, 45.0), ("slew_limit", 84530898, 45.0),
+         ("sensor_latency", 194158091, 45.0)]
+
+
+@pytest.mark.parametrize("kind,seed,duration_s", CASES)
+def test_hidden_effect_is_named(tmp_path, kind, seed, duration_s):
+    d, out = _diagnose(tmp_path, kind, seed, duration_s)
     assert out["cause"] == kind, (d["effect"], out["verdict"])
     assert out["gain_pct_points"] >= MIN_GAIN_PP
     assert out["fit_extended_pct"] > out["fit_baseline_pct"]
