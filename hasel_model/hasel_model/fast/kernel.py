@@ -417,16 +417,16 @@ def _factor(J, hd, LU, piv, GR):
     the gravity coupling (see :func:`_solve`) into GR."""
     _factor_blocks(J, hd, LU, piv)
     n = J.shape[0]
-    e = np.zeros((S, 1))
+    e = np.zeros(S)
     beta = 0.0
     for i in range(n):
         for a in range(S):
-            e[a, 0] = 0.0
-        e[1, 0] = 1.0
-        _solve_blocks_one(LU, piv, i, e)
+            e[a] = 0.0
+        e[1] = 1.0
+        _lu_solve(LU, piv, i, e)
         for a in range(S):
-            GR[5 + a, i] = e[a, 0]                 # g_i = D_i^-1 e_p
-        gam = e[0, 0]
+            GR[5 + a, i] = e[a]                    # g_i = D_i^-1 e_p
+        gam = e[0]
         hc = hd * GR[0, i]
         GR[1, i] = hc
         den = 1.0 + hc * (gam + beta)               # the sweep's pivots (b-independent)
@@ -465,11 +465,8 @@ def _factor_blocks(J, hd, LU, piv):
 
 
 @njit(cache=True)
-def _solve_blocks_one(LU, piv, i, v):
-    """In place: v[:, 0] <- D_i^-1 v[:, 0] for block i."""
-    y = np.empty(S)
-    for a in range(S):
-        y[a] = v[a, 0]
+def _lu_solve(LU, piv, i, y):
+    """In place: y (5,) <- D_i^-1 y with the LU factors of block i."""
     for k in range(S):
         pk = piv[i, k]
         if pk != k:
@@ -483,8 +480,6 @@ def _solve_blocks_one(LU, piv, i, v):
         for b in range(a + 1, S):
             y[a] -= LU[i, a, b] * y[b]
         y[a] /= LU[i, a, a]
-    for a in range(S):
-        v[a, 0] = y[a]
 
 
 @njit(cache=True)
@@ -529,24 +524,11 @@ def _solve(LU, piv, v, GR):
 @njit(cache=True)
 def _solve_blocks(LU, piv, v):
     """In place: v (5, n) <- blockwise (I - hd J)^-1 v."""
-    n = LU.shape[0]
     y = np.empty(S)
-    for i in range(n):
+    for i in range(LU.shape[0]):
         for a in range(S):
             y[a] = v[a, i]
-        for k in range(S):
-            pk = piv[i, k]
-            if pk != k:
-                tmp = y[k]
-                y[k] = y[pk]
-                y[pk] = tmp
-        for a in range(1, S):
-            for b in range(a):
-                y[a] -= LU[i, a, b] * y[b]
-        for a in range(S - 1, -1, -1):
-            for b in range(a + 1, S):
-                y[a] -= LU[i, a, b] * y[b]
-            y[a] /= LU[i, a, a]
+        _lu_solve(LU, piv, i, y)
         for a in range(S):
             v[a, i] = y[a]
 
@@ -598,7 +580,7 @@ def _newton(z, psi, hd, U, du, B, E, g_tip, CT, LPT, DLT, LU, piv, atol, rtol, f
 
 @njit(cache=True)
 def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol, scale, h_init,
-              h_max, jump_v, fixed, steps_in, steps_out, X_out, stats):
+              h_max, jump_v, steps_in, steps_out, X_out, stats):
     """Integrate from ``x0`` at ``t_out[0]``; states at every ``t_out`` into X_out (N, 5, n).
 
     Parameters
@@ -619,11 +601,6 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         largest step, s.
     jump_v : float
         The breakpoint threshold of the voltage, V (see above).
-    fixed : bool
-        Fixed steps of h_max (cut at breakpoints and at the end) without error
-        control: the result is then a smooth function of the parameters, as
-        finite-difference Jacobians of a fit need (adaptive step sequences change
-        with the parameters and add noise at the tolerance level).
     steps_in : (M,) array
         If M > 0, replay these step end times (from ``steps_out`` of an earlier
         run) without error control: a smooth function of the parameters near
@@ -763,7 +740,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         _solve(LU, piv, err, GR)
         en = _wnorm(err, xn, atol, rtol)
         fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
-        if en > 1.0 and not fixed and not replay:
+        if en > 1.0 and not replay:
             n_rej += 1
             h = hh * max(0.2, fac)
             grow_cap = 1.0                 # no growth right after a rejection
@@ -802,8 +779,6 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             n_out = C_out + 1
         h = hh * min(grow_cap, max(0.2, fac))
         grow_cap = min(4.0, grow_cap * 1.5)
-        if fixed:
-            h = min(h_max, hh * 4.0)
         if eta > 0.5:
             need_jac = True
         if kb < K and t >= tu[kb] - 1e-12 * max(1.0, abs(tu[kb])):
@@ -814,7 +789,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             need_jac = True
             # a big jump starts a new initial layer (the b/M mode): restart small
             ki = _input_index(tu, t, False)
-            if abs(uu[ki] - uu[max(ki - 1, 0)]) > 25.0 * jump_v and not fixed:
+            if abs(uu[ki] - uu[max(ki - 1, 0)]) > 25.0 * jump_v:
                 h = min(h, h_init)
     stats[0] = h
     stats[1] = n_acc

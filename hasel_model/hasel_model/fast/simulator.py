@@ -152,18 +152,18 @@ class FastSimulator:
     jump_v : float
         Voltage changes between consecutive knots larger than this are
         breakpoints (never stepped across), V.
-    fixed_step_s : float, optional
-        Fixed steps of this length (cut at breakpoints) instead of error control:
-        a result that is smooth in the parameters, for finite-difference Jacobians.
+    du_jump_nm : float
+        In :meth:`advance`, a change of d_u larger than this (N*m) restarts the step
+        size from its first value; default 0 (any change).
     """
 
     def __init__(self, params: HaselParameters, elements: dict | None = None,
                  rtol: float = DEFAULT_RTOL, h_max_s: float = 0.05, jump_v: float = 200.0,
-                 fixed_step_s: float | None = None):
+                 du_jump_nm: float = 0.0):
         if not isinstance(params, HaselParameters):
             raise TypeError(f"params must be HaselParameters, got {type(params).__name__}")
         for name, v, lo in (("rtol", rtol, 1e-13), ("h_max_s", h_max_s, 1e-9),
-                            ("jump_v", jump_v, 0.0)):
+                            ("jump_v", jump_v, 0.0), ("du_jump_nm", du_jump_nm, 0.0)):
             if not (np.isfinite(v) and v >= lo):
                 raise InputError(f"{name} must be finite and >= {lo:g}, got {v!r}")
         self.params = params
@@ -177,11 +177,7 @@ class FastSimulator:
         self.h_max_s = float(h_max_s)
         self.jump_v = float(jump_v)
         self.h_init_s = 1e-5
-        self.fixed_step = fixed_step_s is not None
-        if self.fixed_step:
-            if not (np.isfinite(fixed_step_s) and fixed_step_s > 0):
-                raise InputError(f"fixed_step_s must be > 0, got {fixed_step_s!r}")
-            self.h_max_s = self.h_init_s = float(fixed_step_s)
+        self.du_jump_nm = float(du_jump_nm)
         M = self.B[-1]
         # typical magnitudes of the rows: theta, p (see below), phi (L * 1 kV / (R + r_L)),
         # creep deflection, retained charge
@@ -282,7 +278,7 @@ class FastSimulator:
         steps_out = np.empty(max(4 * t.size, steps_in.size + 1000, 10000))
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, self.jump_v, self.fixed_step, steps_in, steps_out,
+                              self.h_max_s, self.jump_v, steps_in, steps_out,
                               X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow at t = {stats[6]:.6g} s "
@@ -335,10 +331,13 @@ class FastSimulator:
     def advance(self, x, voltage_v: float, duration_s: float, d_u: float = 0.0) -> np.ndarray:
         """The state after holding ``voltage_v`` and ``d_u`` for ``duration_s`` (stateful
         step-size memory, for a plant stepped by a caller; a jump of the voltage by more
-        than ``jump_v`` restarts from the first step size)."""
+        than ``jump_v`` or of d_u by more than ``du_jump_nm`` since the previous call
+        restarts from the first step size; only the first trial step depends on it, not
+        the error control)."""
         x = self.check_state(x)
         last = getattr(self, "_last_u", None)
-        if last is None or abs(float(voltage_v) - last[0]) > self.jump_v or float(d_u) != last[1]:
+        if (last is None or abs(float(voltage_v) - last[0]) > self.jump_v
+                or abs(float(d_u) - last[1]) > self.du_jump_nm):
             self._h_next = 0.0
         self._last_u = (float(voltage_v), float(d_u))
         t = np.array([0.0, float(duration_s)])
@@ -348,7 +347,7 @@ class FastSimulator:
         stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0], dtype=float)
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, self.jump_v, self.fixed_step, np.zeros(0),
+                              self.h_max_s, self.jump_v, np.zeros(0),
                               np.zeros(0), X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
