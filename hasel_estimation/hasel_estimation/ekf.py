@@ -350,21 +350,28 @@ class HaselEKF:
         """Gated scalar update; returns the NIS (accepted or not)."""
         if self.fast:
             return self._scalar_update_fast(innovation, Hrow, var, flags)
-        PH = self.P @ Hrow
+        nis, dz, P = self._gated(self.P, innovation, Hrow, var, flags)
+        if dz is None:
+            return nis, False
+        self.x = self.x + dz[:self.nx]
+        if self.cfg.estimate_disturbance:
+            self.d_u += dz[-1]
+        self.P = P
+        self._project()
+        return nis, True
+
+    def _gated(self, P, innovation, Hrow, var, flags):
+        """The gated scalar Kalman step on covariance P: (NIS, state correction and
+        updated symmetric covariance), or (NIS, None, None) for an outlier."""
+        PH = P @ Hrow
         S = float(Hrow @ PH) + var
         nis = innovation * innovation / S
         if not np.isfinite(nis) or nis > self._gate:
             flags.add("outlier_rejected")
-            return nis, False
+            return nis, None, None
         K = PH / S
-        dz = K * innovation
-        self.x = self.x + dz[:self.nx]
-        if self.cfg.estimate_disturbance:
-            self.d_u += dz[-1]
-        P = self.P - np.outer(K, PH)
-        self.P = 0.5 * (P + P.T)
-        self._project()
-        return nis, True
+        P = P - np.outer(K, PH)
+        return nis, K * innovation, 0.5 * (P + P.T)
 
     def _reduced_row(self, Hrow):
         """A full-layout measurement row in the reduced coordinates (chain rule through
@@ -377,20 +384,14 @@ class HaselEKF:
         return Hr
 
     def _scalar_update_fast(self, innovation, Hrow, var, flags):
-        PH = self.Pr @ Hrow
-        S = float(Hrow @ PH) + var
-        nis = innovation * innovation / S
-        if not np.isfinite(nis) or nis > self._gate:
-            flags.add("outlier_rejected")
+        nis, dz, P = self._gated(self.Pr, innovation, Hrow, var, flags)
+        if dz is None:
             return nis, False
-        K = PH / S
-        dz = K * innovation
         N = self.lin.size
         self.z[:3] += dz[:N].reshape(3, self.n)
         if self.cfg.estimate_disturbance:
             self.d_u += dz[-1]
-        P = self.Pr - np.outer(K, PH)
-        self.Pr = 0.5 * (P + P.T)
+        self.Pr = P
         return nis, True
 
     def _project(self):

@@ -42,6 +42,16 @@ class UnsupportedModelError(ValueError):
     """The model has extensions, which the linearisation does not cover."""
 
 
+def _check_base_model(model) -> None:
+    """TypeError for a non-model, UnsupportedModelError for a model with extensions."""
+    if not isinstance(model, HaselModel):
+        raise TypeError(f"model must be a HaselModel, got {type(model).__name__}")
+    if model.extensions:
+        raise UnsupportedModelError(
+            "the estimator's linearisation supports the base model only; got extensions "
+            f"{[e.name for e in model.extensions]}")
+
+
 class StepLinearization:
     """Jacobians of one zero-order-hold step of the linearised model.
 
@@ -54,12 +64,7 @@ class StepLinearization:
     """
 
     def __init__(self, model: HaselModel, dt_s: float):
-        if not isinstance(model, HaselModel):
-            raise TypeError(f"model must be a HaselModel, got {type(model).__name__}")
-        if model.extensions:
-            raise UnsupportedModelError(
-                "the estimator's linearisation supports the base model only; got extensions "
-                f"{[e.name for e in model.extensions]}")
+        _check_base_model(model)
         self.model = model
         self.set_step(dt_s)
         n = self.n = model.n
@@ -233,25 +238,11 @@ _fast_rhs = _fast_kernel.rhs
 REDUCED_ROWS = 3
 
 
-#: a change of d_u smaller than this between two advances is no jump, N*m (see below)
+#: a change of d_u smaller than this between two advances is no jump, N*m: the filter's
+#: d_u estimate changes a little at every sample, and restarting the fast path's step
+#: size from 1e-5 s each time would cost ~2-3x its work per update (only the first
+#: trial step depends on it; the error control is the same)
 DU_JUMP_NM = 1e-3
-
-
-class EstimatorSimulator(FastSimulator):
-    """FastSimulator whose step-size memory survives the filter's small d_u corrections.
-
-    ``FastSimulator.advance`` restarts from its first step size (1e-5 s) whenever d_u
-    differs from the previous call; the filter's d_u estimate changes a little at
-    every sample, which would cost ~2-3x the integrator's work per update. Changes
-    below :data:`DU_JUMP_NM` keep the memory. Only the first trial step depends on
-    it: the local error control is the same, so the result is as accurate.
-    """
-
-    def advance(self, x, voltage_v, duration_s, d_u=0.0):
-        last = getattr(self, "_last_u", None)
-        if last is not None and abs(float(d_u) - last[1]) < DU_JUMP_NM:
-            self._last_u = (last[0], float(d_u))
-        return super().advance(x, voltage_v, duration_s, d_u)
 
 
 # cache=False: numba's cache does not notice a change of the callee (hasel_model's kernel)
@@ -309,14 +300,9 @@ class ReducedStepLinearization:
     """
 
     def __init__(self, model: HaselModel, dt_s: float):
-        if not isinstance(model, HaselModel):
-            raise TypeError(f"model must be a HaselModel, got {type(model).__name__}")
-        if model.extensions:
-            raise UnsupportedModelError(
-                "the estimator's linearisation supports the base model only; got extensions "
-                f"{[e.name for e in model.extensions]}")
+        _check_base_model(model)
         self.model = model
-        self.fs = fs = EstimatorSimulator(model.params)
+        self.fs = fs = FastSimulator(model.params, du_jump_nm=DU_JUMP_NM)
         self.n = n = model.n
         self.size = N = REDUCED_ROWS * n
         self.set_step(dt_s)
