@@ -42,11 +42,7 @@ class ReducedSimulator:
             states: bool = False):
         """Tip at t = j dt_s, j = 0..N-1, from k (N-1) zero-order-hold voltage samples
         (see :meth:`hasel_model.fast.FastSimulator.quasistatic`); with ``states`` also
-        the (N, 5, n) states (rows ``hasel_model.fast.STATE_ROWS``)."""
-        try:
-            run = self._fast.quasistatic(dt_s, u_native, k=k, fine_intervals=fine_intervals)
-        except Exception as exc:
-            if type(exc).__name__ == "InputError":
-                raise ValueError(str(exc)) from exc
-            raise
+        the (N, 5, n) states (rows ``hasel_model.fast.STATE_ROWS``). Bad input raises
+        ``hasel_model.InputError`` (a ValueError)."""
+        run = self._fast.quasistatic(dt_s, u_native, k=k, fine_intervals=fine_intervals)
         return (run.tip_m, run.states) if states else run.tip_m
