@@ -11,6 +11,7 @@ import os
 import time
 from pathlib import Path
 
+from hasel_bringup.open_loop_player import open_loop_player  # noqa: F401  (re-export)
 from hasel_bringup.runner import GraphDescription, GraphRunner
 
 REPO = Path(__file__).resolve().parents[1]
@@ -139,37 +140,6 @@ def open_loop_runner(tmp_path, env: dict, overrides=()) -> GraphRunner:
           "recorder.require_publishers=" + json.dumps(list(OPEN_LOOP_REQUIRED))]
     return make_runner(tmp_path, env, overrides=ov + list(overrides),
                        drop=("estimator", "controller"))
-
-
-def open_loop_player(node, profile, period_s: float = 0.01):
-    """Answer the lock-step sim like a controller: on the first measurement of each
-    control slot publish ``profile(t)`` (V) with that measurement's stamp. Returns the
-    list of ``(t_s, voltage_v)`` sent."""
-    import math
-
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-    from hasel_interfaces.msg import RigMeasurement, VoltageCommand
-
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    pub = node.create_publisher(VoltageCommand, "/hasel/voltage_command", qos)
-    sent, last_slot = [], [None]
-
-    def on_meas(m):
-        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-        slot = math.floor(t / period_s + 1e-6)
-        if slot == last_slot[0]:
-            return
-        last_slot[0] = slot
-        c = VoltageCommand()
-        c.header.stamp = m.header.stamp
-        c.measurement_stamp = m.header.stamp
-        c.voltage_v = float(profile(t))
-        pub.publish(c)
-        sent.append((t, c.voltage_v))
-
-    node.create_subscription(RigMeasurement, "/hasel/measurement", on_meas, qos)
-    return sent
 
 
 def spin_until_done(runner: GraphRunner, ex, timeout_s: float) -> str:

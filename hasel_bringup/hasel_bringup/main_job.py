@@ -30,6 +30,7 @@ import sys
 import time
 from pathlib import Path
 
+from .open_loop_player import open_loop_player
 from .runner import GraphDescription, GraphError, GraphRunner
 
 REPO = Path(__file__).resolve().parents[2]
@@ -101,9 +102,6 @@ def _ros_node(name: str):
 
 def run_open_loop(args, run_dir: Path) -> Path:
     """Sim + recorder driven by the in-process profile player; returns the bag path."""
-    from hasel_interfaces.msg import RigMeasurement, VoltageCommand
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
     graph = _graph(args, run_dir, "open_loop", drop=("estimator", "controller"), sim_extra=[
         'sim.startup_subscribers=["/hasel/measurement=2", "/hasel/sim/ground_truth=1", '
         '"/clock=2"]',
@@ -114,24 +112,7 @@ def run_open_loop(args, run_dir: Path) -> Path:
     profile = open_loop_profile(args.open_loop_s)
     period = 1.0 / args.control_rate_hz
     ctx, node, ex = _ros_node("hasel_open_loop_player")
-    pub = node.create_publisher(VoltageCommand, "/hasel/voltage_command",
-                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    last_slot = [None]
-
-    def on_meas(m):
-        t = _stamp_s(m.header.stamp)
-        slot = math.floor(t / period + 1e-6)
-        if slot == last_slot[0]:
-            return
-        last_slot[0] = slot
-        c = VoltageCommand()
-        c.header.stamp = m.header.stamp
-        c.measurement_stamp = m.header.stamp
-        c.voltage_v = float(profile(t))
-        pub.publish(c)
-
-    node.create_subscription(RigMeasurement, "/hasel/measurement", on_meas,
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    open_loop_player(node, profile, period)
     try:
         runner.start()
         _say(f"open loop: {args.open_loop_s:g} s of steps (+-) and a chirp; bag "
