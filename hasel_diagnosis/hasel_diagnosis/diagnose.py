@@ -48,9 +48,9 @@ def join_validation(record: Record, validation: list, gap_s: float = 30.0) -> tu
 
 
 def _fit_one(args):
-    data, baseline, name, free = args
+    data, baseline, name, free, nominal = args
     t0 = time.perf_counter()
-    res = fit_candidate(data, baseline, name, free=free)
+    res = fit_candidate(data, baseline, name, free=free, nominal=nominal)
     return name, res, time.perf_counter() - t0
 
 
@@ -90,7 +90,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
                                     base.y_sim[data.val], noise_rms_m=sigma)
     say(f"fitting {len(names)} candidates on {workers} worker(s)")
     results, times = {}, {}
-    jobs = [(data, base, nme, free) for nme in names]
+    jobs = [(data, base, nme, free, P0) for nme in names]
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             for nme, res, dt in ex.map(_fit_one, jobs):
@@ -103,6 +103,27 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
             say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
     white_before = diag_before["whiteness"]["white"]
     decision = rank(base, results, white_before)
+    # A candidate fitted from the nominal start may have found a better minimum of the
+    # base parameters, not a better model: refit the baseline from each plausible
+    # candidate's base parameters, and rank against the better baseline.
+    refits, tried = [], set()
+    for _ in range(2):
+        todo = [nme for nme in decision["plausible"] if nme not in tried]
+        improved = False
+        for nme in todo:
+            tried.add(nme)
+            b2 = fit(data, P0, None, start={f: results[nme].params[f] for f in free},
+                     free=free, max_nfev=20)
+            refits.append({"from": nme, "sse_est": b2.sse_est, "kept": b2.sse_est < base.sse_est})
+            if b2.sse_est < base.sse_est:
+                base, improved = b2, True
+        if not improved:
+            break
+        say("the baseline improved from a candidate's base parameters; ranking again")
+        diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
+                                        base.y_sim[data.val], noise_rms_m=sigma)
+        white_before = diag_before["whiteness"]["white"]
+        decision = rank(base, results, white_before)
     best = decision["cause"] or (decision["ranking"][0] if decision["ranking"] else None)
     ext = results[best] if best else base
     diag_after = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
@@ -130,6 +151,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
                                      if decision["cause"] else white_before),
         "noise_rms_m": sigma,
         "compared_candidate": best,
+        "baseline_refits": refits,
         "timing_s": {"baseline": t_base, "total": time.perf_counter() - t_start,
                      "candidates_sum": float(sum(times.values())), "workers": workers},
     }

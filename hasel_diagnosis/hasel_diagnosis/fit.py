@@ -212,15 +212,13 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
                      success=bool(best.success), message=str(best.message))
 
 
-def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_FREE,
-                  stage1_nfev: int = 10, stage2_nfev: int = 6) -> FitResult:
-    """Candidate fit in three steps: a scan of the catalogue's starting grid with the
-    baseline held, a fit of the candidate's own parameters from the best grid point,
-    then a joint polish of all free parameters together."""
-    base = baseline.base
-    model = CandidateModel(data, base, candidate, free=())
-    specs = model.cls.PARAMS
+def _fit_candidate_from(data, base, start, candidate, free, stage1_nfev, stage2_nfev):
+    """One start of :func:`fit_candidate`: base parameters ``base`` with the free ones at
+    ``start`` (a dict, or {} for base's own values)."""
     y, est = data.y_fit, data.est
+    held = base.replace(**start) if start else base
+    model = CandidateModel(data, held, candidate, free=())
+    specs = model.cls.PARAMS
     best_pt, best_sse = None, np.inf
     for pt in itertools.product(*[s.initial for s in specs]):
         try:
@@ -230,16 +228,51 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
         sse = float(np.sum((ys[est] - y[est]) ** 2))
         if np.isfinite(sse) and sse < best_sse:
             best_pt, best_sse = pt, sse
+    if best_pt is None:
+        return None
     grid = {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt)}
-    stage1 = fit(data, base, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=grid)
+    stage1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=grid)
     ext = {k: v for k, v in stage1.params.items() if "." in k}
-    res = fit(data, base, candidate, start=baseline.params, free=free, max_nfev=stage2_nfev,
+    res = fit(data, base, candidate, start=start, free=free, max_nfev=stage2_nfev,
               start_ext=ext)
     res.nfev += stage1.nfev
     if stage1.sse_est < res.sse_est:  # the joint polish never makes it worse
         stage1.k_params = res.k_params
         stage1.aic, stage1.bic = _aic_bic(stage1.sse_est, stage1.n_est, res.k_params)
-        stage1.params = {**{k: baseline.params[k] for k in free}, **ext}
-        stage1.base = base
+        stage1.params = {**{k: held.values[k][0] for k in free}, **ext}
+        stage1.base = held
         return stage1
     return res
+
+
+def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_FREE,
+                  stage1_nfev: int = 10, stage2_nfev: int = 6,
+                  nominal: HaselParameters | None = None) -> FitResult:
+    """Candidate fit in three steps: a scan of the catalogue's starting grid with the
+    base parameters held, a fit of the candidate's own parameters from the best grid
+    point, then a joint polish of all free parameters together.
+
+    The three steps run from the fitted baseline and, when ``nominal`` is given (the
+    parameters the baseline fit itself started from), from there too; the start with
+    the lower estimation error wins. The second start is needed because a baseline
+    fitted to data with an unmodelled effect has bent its free parameters to absorb
+    it (a leakage divider makes gamma1 fall by half, friction makes K_b fall by five):
+    from there the true cause does not fit, since the base parameters must first walk
+    back, which a 6-evaluation polish cannot do (docs/diagnosis.md, "Why two starts").
+    """
+    starts = [(baseline.base, dict(baseline.params))]
+    if nominal is not None:
+        starts.append((nominal, {}))
+    best = None
+    nfev = 0
+    for base, start in starts:
+        res = _fit_candidate_from(data, base, start, candidate, free, stage1_nfev, stage2_nfev)
+        if res is None:
+            continue
+        nfev += res.nfev
+        if best is None or res.sse_est < best.sse_est:
+            best = res
+    if best is None:
+        raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
+    best.nfev = nfev
+    return best
