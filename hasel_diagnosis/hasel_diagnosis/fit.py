@@ -115,6 +115,11 @@ class CandidateModel:
         self.cls = CATALOGUE[candidate] if candidate else None
         self.ext_names = tuple(f"{candidate}.{s.name}" for s in self.cls.PARAMS) if self.cls else ()
         self.names = self.free_base + self.ext_names
+        #: the full fast path (inertia kept) instead of the quasi-static one: for candidates
+        #: whose visible effect is inertial (a tip load's M/b is 10-20 ms, not 0.18 ms).
+        self.inertial = bool(getattr(self.cls, "inertial", False))
+        #: step times replayed by the full fast path (set by :meth:`freeze_steps`).
+        self.steps = None
 
     def split(self, values):
         b = dict(zip(self.free_base, values[: len(self.free_base)]))
@@ -133,10 +138,22 @@ class CandidateModel:
         if kind == "input":
             u = stage.apply(d.t_native, u)
         sim = ReducedSimulator(P, e if kind == "ph" else None)
-        y = sim.run(d.dt_fit_s, u, d.k)
+        if self.inertial:
+            y, self._last_steps = sim.run_full(d.t_fit, d.t_native, u, steps=self.steps)
+        else:
+            y = sim.run(d.dt_fit_s, u, d.k)
         if kind == "output":
             y = stage.apply(d.t_fit, y)
         return y
+
+    def freeze_steps(self, values) -> None:
+        """For an inertial model: an adaptive run at ``values`` fixes the step times that
+        later simulations replay, so the output is smooth in the parameters (finite
+        differences); no-op otherwise. ``freeze_steps(None)`` goes back to adaptive."""
+        self.steps = None
+        if self.inertial and values is not None:
+            self.simulate(values)
+            self.steps = self._last_steps
 
 
 def _aic_bic(sse, n, k):
@@ -192,12 +209,14 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
     for st in starts:
         z0 = np.concatenate([np.log(x_base), np.log(np.asarray(st, float))])
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
+        model.freeze_steps(np.exp(z0))
         sol = least_squares(resid, z0, bounds=(lo, hi), method="trf", x_scale=1.0,
                             diff_step=1e-4, xtol=1e-5, ftol=1e-5, max_nfev=max_nfev)
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol
     values = np.exp(best.x)
+    model.freeze_steps(None)
     ys = model.simulate(values)
     b, e = model.split(values)
     n_est = int(est.sum())

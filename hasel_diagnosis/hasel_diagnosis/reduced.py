@@ -46,3 +46,11 @@ class ReducedSimulator:
         ``hasel_model.InputError`` (a ValueError)."""
         run = self._fast.quasistatic(dt_s, u_native, k=k, fine_intervals=fine_intervals)
         return (run.tip_m, run.states) if states else run.tip_m
+
+    def run_full(self, t_s, t_native, u_native, steps=None):
+        """Tip at the times ``t_s`` from the full fast path, the inertia kept
+        (:meth:`hasel_model.fast.FastSimulator.simulate`), zero-order-hold voltage samples
+        ``u_native`` at ``t_native``; ``steps``: the step times of an earlier run to replay
+        without error control (smooth in the parameters). Returns (tip, step times)."""
+        run = self._fast.simulate(t_s, (t_native, u_native), steps=steps)
+        return run.tip_m, run.step_times_s

@@ -35,6 +35,9 @@ class TipLoad(ModelElement):
 
     name = "tip_load"
     kind = "ph"
+    #: its inertia shows: M/b grows from 0.18 ms to ~M_L r^2/b = 10-20 ms for 15-30 g, a
+    #: lag the quasi-static fit simulator eliminates; fits keep the inertia (fit.py).
+    inertial = True
     PARAMS = (
         ParamSpec("m_L", "kg", 5e-3, (1e-5, 0.2), (1e-3, 4e-3, 1.5e-2, 5e-2), (4e-3, 1.5e-2),
                   "tip mass (the actuator weighs 0.047 kg)"),
