@@ -7,6 +7,13 @@ parameters (method 'lm', or 'trf' when bounds are given), in the coordinates
 of :class:`~hasel_identification.spec.FitSpec` (log(theta) by default). The
 Jacobian is a forward difference whose columns are simulated in parallel.
 
+Every simulation of the fit after the first follows the step sequence of that
+first (adaptive) run (``freeze_steps``): the objective is then one smooth
+function of the parameters, and the Jacobian's columns are differences of it.
+Adaptive steps change with the parameters and add noise at the integrator's
+tolerance, on which LM crawls along the flat K_b-b-gamma1 valley (13 residual
+evaluations instead of 7-8 on the benchmark's record).
+
 Uncertainty (at the solution): with residual variance s^2 = ||r||^2 / (N - p),
 cov(z) = s^2 (J^T J)^-1 and cov(theta) = D cov(z) D, D = d(theta)/dz. Standard
 errors assume white measurement noise and a correct model structure; coloured
@@ -191,7 +198,8 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
              validation: Sequence[Dataset] = (), dt_s: float = DEFAULT_DT_S, workers: int = 2,
              diff_step: float = 1e-3, max_nfev: Optional[int] = None, ftol: float = 1e-6,
              xtol: float = 1e-6, progress: Optional[Callable[[dict], None]] = None,
-             correlation_threshold: float = CORRELATION_THRESHOLD) -> FitResult:
+             correlation_threshold: float = CORRELATION_THRESHOLD,
+             freeze_steps: bool = True) -> FitResult:
     """Fit the free parameters of ``spec`` to estimation datasets.
 
     Parameters
@@ -215,6 +223,11 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
     progress : callable, optional
         Called with a dict (``stage``, ``evaluations``, ``cost``, ``values``,
         ``simulations``) after every batch of simulations.
+    correlation_threshold : float
+        |correlation| from which a pair of parameters is reported as correlated.
+    freeze_steps : bool
+        Simulate every point on the step sequence of the first run (see the
+        module docstring); False re-adapts the steps at every residual.
 
     Returns
     -------
@@ -237,7 +250,7 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
     method = "trf" if spec.bounded else "lm"
     h = float(diff_step)
     cache = {}
-    state = {"evaluations": 0, "last_J": None}
+    state = {"evaluations": 0, "last_J": None, "frozen": None}
 
     with Evaluator(problem, workers=workers) as ev:
         def report(stage, z, r):
@@ -255,20 +268,22 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
             if k not in cache:
                 if len(cache) > 8:
                     cache.clear()
-                r = ev.residuals([z])[0]
-                cache[k] = (r, ev.last_step_times[0])
+                r = ev.residuals([z], replay=state["frozen"])[0]
+                cache[k] = (r, state["frozen"] or ev.last_step_times[0])
                 state["evaluations"] += 1
                 report("residual", z, r)
             return cache[k][0]
 
         def jac(z):
-            # Forward differences, every column (and the base point again) on the base
-            # point's step sequence: adaptive steps would change with the parameters and
-            # add noise at the tolerance level to the differences.
+            # Forward differences, every column on the base point's step sequence:
+            # adaptive steps would change with the parameters and add noise at the
+            # tolerance level to the differences. With frozen steps the base point's
+            # residual already is such a run; else it is simulated again.
             z = np.asarray(z, dtype=float)
-            fun(z)
+            f_base = fun(z)
             replay = cache[key(z)][1]
-            pts = [z]
+            frozen = state["frozen"] is not None
+            pts = [] if frozen else [z]
             steps = []
             for j in range(p):
                 dz = h * max(1.0, abs(z[j]))
@@ -277,7 +292,7 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
                 pts.append(zj)
                 steps.append(dz)
             out = ev.residuals(pts, replay=replay)
-            f0, cols = out[0], out[1:]
+            f0, cols = (f_base, out) if frozen else (out[0], out[1:])
             J = np.column_stack([(c - f0) / s for c, s in zip(cols, steps)])
             state["last_J"] = (key(z), J)
             report("jacobian", z, f0)
@@ -287,6 +302,9 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
         fun(z0)
         if ev.failures:
             raise FitError(f"the model fails at the initial guess {spec.from_z(z0)}: {ev.failures[0]}")
+        if freeze_steps:
+            state["frozen"] = cache[key(z0)][1]
+            cache.clear()                  # z0 again, on its own replayed steps
         kw = dict(jac=jac, method=method, ftol=ftol, xtol=xtol, gtol=1e-10, x_scale=1.0)
         if method == "trf":
             kw["bounds"] = spec.z_bounds()

@@ -2,8 +2,8 @@
 
 The recorded voltage is fed as zero-order-hold samples. By default the model
 runs on hasel_model's compiled fast path (``hasel_model.fast``: adaptive
-TR-BDF2, within 1 um of a tight Radau solution of the full model; 60 s of 1 kHz
-data in tens of ms), sampled at every data time. ``method="dg"`` runs the
+TR-BDF2 stopping at every change of the held input; 60 s of 1 kHz steps and
+chirp in ~0.3 s at ``FAST_RTOL``), sampled at every data time. ``method="dg"`` runs the
 structure-preserving integrator instead, on a grid of every k-th sample
 (k = round(dt_s / data step)), each step taking the exact input mean, and
 interpolates linearly onto every sample (~1000x slower).
@@ -18,6 +18,11 @@ from .dataset import Dataset
 from .errors import DataError
 
 DEFAULT_DT_S = 0.01
+# Local error tolerance of the fast path here, looser than hasel_model's default
+# (1e-6): on 60 s of 1 kHz steps and chirp it is 1.1 um (max) and 0.15 um (rms)
+# from a 1e-9 solution, well inside any sensor's noise, at ~60 % of the cost
+# (docs/identification.md, "Simulation").
+FAST_RTOL = 3e-6
 
 
 def sim_grid(dataset: Dataset, dt_s: float) -> np.ndarray:
@@ -36,7 +41,8 @@ def sim_grid(dataset: Dataset, dt_s: float) -> np.ndarray:
 
 
 def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S,
-                 method: str = "fast", steps=None, return_steps: bool = False):
+                 method: str = "fast", steps=None, return_steps: bool = False,
+                 rtol: float = FAST_RTOL):
     """Simulated tip (m) at every sample of ``dataset``, from rest at ``t_s[0]``.
 
     Parameters
@@ -53,6 +59,8 @@ def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S
         over the parameters see a smooth function.
     return_steps : bool
         Also return the step end times of this run (fast path; None for "dg").
+    rtol : float
+        Local error tolerance of the fast path.
 
     Returns
     -------
@@ -69,7 +77,7 @@ def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S
         When the integrator fails.
     """
     if method == "fast":
-        fs = FastSimulator(model.params, elements_of(model))
+        fs = FastSimulator(model.params, elements_of(model), rtol=rtol)
         run = fs.simulate(dataset.t_s, (dataset.t_s, dataset.voltage_v), steps=steps)
         out = (run.tip_m, run.stats["steps"])
         return out + (run.step_times_s,) if return_steps else out

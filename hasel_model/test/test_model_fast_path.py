@@ -56,6 +56,23 @@ def test_zero_order_hold_input_with_jumps_against_the_discrete_gradient(model4):
     np.testing.assert_allclose(res.x[:, sl["Q"]], ref.x[:, sl["Q"]], rtol=2e-3)
 
 
+@pytest.mark.parametrize("rtol, atol_m", [(1e-6, 0.2e-6), (3e-6, 0.4e-6), (1e-5, 1e-6)])
+def test_one_kilohertz_held_chirp_against_a_tight_solution(model4, rtol, atol_m):
+    """A 1 kHz record's staircase: every held change is a breakpoint (jump_v = 0).
+
+    Stepping across the small changes instead (jump_v = 200 V, the old default) is
+    ~10x less accurate here at rtol 1e-5 (docs/model.md); the bound would fail."""
+    t = np.round(np.arange(0.0, 3.0 + 5e-4, 1e-3), 9)
+    v = 5000.0 + 4500.0 * np.sin(2 * np.pi * (0.5 + 1.0 * t) * t)
+    ref = FastSimulator(model4.params, rtol=1e-9).simulate(t, (t, v))
+    run = FastSimulator(model4.params, rtol=rtol).simulate(t, (t, v))
+    assert np.max(np.abs(run.tip_m - ref.tip_m)) <= atol_m
+    # replaying its own steps (what identification's fit does) gives the run again, up
+    # to the Newton iterations (the adaptive run refreshes its Jacobian at rejections)
+    again = FastSimulator(model4.params, rtol=rtol).simulate(t, (t, v), steps=run.step_times_s)
+    assert np.max(np.abs(again.tip_m - run.tip_m)) <= 0.5 * atol_m
+
+
 def test_equilibrium_is_reached_from_rest(model4):
     eq = EquilibriumSolver(model4).for_tip(0.02)
     t = np.linspace(0.0, 80.0, 801)

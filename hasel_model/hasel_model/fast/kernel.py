@@ -43,8 +43,9 @@ Inputs are zero-order-hold knots ``(tu, u, d_u)``. Each implicit stage takes the
 exact mean of the held signals over its share of the step ([t, t + gamma h] for
 the trapezoid, [t + gamma h, t + h] for BDF2), as the discrete-gradient
 integrator does over its steps, so a step may span many small changes of a
-1 kHz record. Knots flagged as breakpoints (jumps larger than ``jump_v``) are
-never stepped across.
+1 kHz record. Knots flagged as breakpoints (by default every change of a
+sampled input) are never stepped across; a step shortened to land on one does
+not shrink the next step's proposal.
 
 numba compiles the kernel when it is installed; without it the same code runs as
 plain Python (correct, but ~100x slower).
@@ -580,7 +581,7 @@ def _newton(z, psi, hd, U, du, B, E, g_tip, CT, LPT, DLT, LU, piv, atol, rtol, f
 
 @njit(cache=True)
 def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol, scale, h_init,
-              h_max, jump_v, steps_in, steps_out, X_out, stats):
+              h_max, restart_v, rejac_v, steps_in, steps_out, X_out, stats):
     """Integrate from ``x0`` at ``t_out[0]``; states at every ``t_out`` into X_out (N, 5, n).
 
     Parameters
@@ -597,10 +598,14 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     CT, LPT, DLT : arrays
         The invariant-curve table (see :func:`curve`).
     h_init, h_max : float
-        First step (also after a breakpoint whose jump exceeds 25 jump_v) and
-        largest step, s.
-    jump_v : float
-        The breakpoint threshold of the voltage, V (see above).
+        First step (also after a breakpoint whose voltage jump exceeds
+        ``restart_v``) and largest step, s.
+    restart_v : float
+        A breakpoint whose voltage jump exceeds this (V) starts a new initial
+        layer: the step restarts from ``h_init``. Smaller jumps keep the step
+        size proposed before the step was shortened to land on the breakpoint.
+    rejac_v : float
+        A breakpoint whose voltage jump exceeds this (V) refreshes the Jacobian.
     steps_in : (M,) array
         If M > 0, replay these step end times (from ``steps_out`` of an earlier
         run) without error control: a smooth function of the parameters near
@@ -666,6 +671,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     u_k1 = np.nan
     du_k1 = np.nan
     replay = steps_in.shape[0] > 0
+    h_free = h_max
     k_in = 0
     n_out = 0
     C_out = steps_out.shape[0]
@@ -679,6 +685,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             hh = steps_in[k_in] - t
         else:
             hh = min(h, h_max)
+            h_free = hh
             if t + hh >= t_stop - 1e-12 * max(1.0, abs(t_stop)):
                 hh = t_stop - t
         if hh < 1e-14:
@@ -778,6 +785,8 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         else:
             n_out = C_out + 1
         h = hh * min(grow_cap, max(0.2, fac))
+        if not replay and hh < h_free:
+            h = max(h, h_free)             # shortened to land on a knot or the end
         grow_cap = min(4.0, grow_cap * 1.5)
         if eta > 0.5:
             need_jac = True
@@ -786,10 +795,12 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             while kb < K and (not brk[kb] or tu[kb] <= t + 1e-12 * max(1.0, abs(t))):
                 kb += 1
             need_k1 = True
-            need_jac = True
             # a big jump starts a new initial layer (the b/M mode): restart small
             ki = _input_index(tu, t, False)
-            if abs(uu[ki] - uu[max(ki - 1, 0)]) > 25.0 * jump_v:
+            jump = abs(uu[ki] - uu[max(ki - 1, 0)])
+            if jump > rejac_v or duu[ki] != duu[max(ki - 1, 0)]:
+                need_jac = True
+            if jump > restart_v:
                 h = min(h, h_init)
     stats[0] = h
     stats[1] = n_acc

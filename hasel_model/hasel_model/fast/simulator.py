@@ -54,6 +54,15 @@ class FastRun:
         return self.states[:, STATE_ROWS.index(name), :]
 
 
+# A breakpoint whose voltage jump exceeds RESTART_V restarts the step size from
+# h_init_s (a new b/M initial layer); above REJAC_V it refreshes the Newton
+# Jacobian (and in advance() restarts the trial step); smaller jumps keep both.
+RESTART_V = 5000.0
+REJAC_V = 200.0
+# breakpoint threshold of a signal sampled at 10 kHz by _knots (see jump_v)
+SIGNAL_JUMP_V = 200.0
+
+
 def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
     """ZOH knots (tu, u, du, brk) of the inputs over [t0, t1].
 
@@ -94,8 +103,10 @@ def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
         vs = np.array([s.mean(a, a + 1e-4) for a in ts])
         if not np.all(np.isfinite(vs)):
             raise InputError(f"{name} signal gives NaN or inf on [{t0}, {t1}]")
+        sampled.append(name)
         return ts, vs
 
+    sampled = []                          # names of the signals sampled at 10 kHz here
     tv, vv = as_knots(voltage, "voltage")
     tdu, vdu = as_knots(d_u, "d_u")
     tda, vda = as_knots(d_a, "d_a")
@@ -107,6 +118,10 @@ def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
 
     u = hold(tv, vv) + hold(tda, vda)
     du = hold(tdu, vdu)
+    # a signal sampled here only approximates a smooth input: its 10 kHz steps are not
+    # genuine jumps, and making each one a breakpoint would cost 10 000 steps per second
+    if "voltage" in sampled or "d_a" in sampled:
+        jump_v = max(jump_v, SIGNAL_JUMP_V)
     jumps = np.abs(np.diff(u, prepend=u[0])) > jump_v
     jumps |= np.diff(du, prepend=du[0]) != 0
     jumps[0] = False
@@ -151,14 +166,20 @@ class FastSimulator:
         Largest step, s.
     jump_v : float
         Voltage changes between consecutive knots larger than this are
-        breakpoints (never stepped across), V.
+        breakpoints (never stepped across), V. The default 0 makes every change
+        of a sampled input one: stepping across a knot's change of the held
+        input costs accuracy and rejected steps (the error estimate sees the
+        kink), far more than stopping at it (60 s of a 1 kHz chirp: 5.7 um and
+        27 000 steps across knots of <= 200 V at rtol 3e-6, 1.1 um and 35 000
+        steps stopping at all). A signal given as a Signal or callable is sampled
+        at 10 kHz and uses at least ``SIGNAL_JUMP_V``.
     du_jump_nm : float
         In :meth:`advance`, a change of d_u larger than this (N*m) restarts the step
         size from its first value; default 0 (any change).
     """
 
     def __init__(self, params: HaselParameters, elements: dict | None = None,
-                 rtol: float = DEFAULT_RTOL, h_max_s: float = 0.05, jump_v: float = 200.0,
+                 rtol: float = DEFAULT_RTOL, h_max_s: float = 0.05, jump_v: float = 0.0,
                  du_jump_nm: float = 0.0):
         if not isinstance(params, HaselParameters):
             raise TypeError(f"params must be HaselParameters, got {type(params).__name__}")
@@ -177,6 +198,8 @@ class FastSimulator:
         self.h_max_s = float(h_max_s)
         self.jump_v = float(jump_v)
         self.h_init_s = 1e-5
+        self.restart_v = RESTART_V
+        self.rejac_v = REJAC_V
         self.du_jump_nm = float(du_jump_nm)
         M = self.B[-1]
         # typical magnitudes of the rows: theta, p (see below), phi (L * 1 kV / (R + r_L)),
@@ -278,7 +301,7 @@ class FastSimulator:
         steps_out = np.empty(max(4 * t.size, steps_in.size + 1000, 10000))
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, self.jump_v, steps_in, steps_out,
+                              self.h_max_s, self.restart_v, self.rejac_v, steps_in, steps_out,
                               X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow at t = {stats[6]:.6g} s "
@@ -331,12 +354,12 @@ class FastSimulator:
     def advance(self, x, voltage_v: float, duration_s: float, d_u: float = 0.0) -> np.ndarray:
         """The state after holding ``voltage_v`` and ``d_u`` for ``duration_s`` (stateful
         step-size memory, for a plant stepped by a caller; a jump of the voltage by more
-        than ``jump_v`` or of d_u by more than ``du_jump_nm`` since the previous call
+        than ``REJAC_V`` or of d_u by more than ``du_jump_nm`` since the previous call
         restarts from the first step size; only the first trial step depends on it, not
         the error control)."""
         x = self.check_state(x)
         last = getattr(self, "_last_u", None)
-        if (last is None or abs(float(voltage_v) - last[0]) > self.jump_v
+        if (last is None or abs(float(voltage_v) - last[0]) > self.rejac_v
                 or abs(float(d_u) - last[1]) > self.du_jump_nm):
             self._h_next = 0.0
         self._last_u = (float(voltage_v), float(d_u))
@@ -347,7 +370,7 @@ class FastSimulator:
         stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0], dtype=float)
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, self.jump_v, np.zeros(0),
+                              self.h_max_s, self.restart_v, self.rejac_v, np.zeros(0),
                               np.zeros(0), X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
