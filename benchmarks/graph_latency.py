@@ -16,11 +16,16 @@ wall time, after a setpoint of 2 cm, and prints
 * the baseline measured in the same run: the one-way latency of one
   publish -> echo -> receive hop pair between two processes with the same
   message types (RigMeasurement in, VoltageCommand out), and the ratio of the
-  graph's p99 to the baseline's p99.
+  graph's p99 to the baseline's p99 (the echo process spins the same executor
+  kind as the graph's nodes).
+
+``--executor events|single`` sets ``HASEL_EXECUTOR`` for every node
+(``hasel_driver.nodes.spin``; default: the environment's, else events).
 
 Ends with ``p99_latency_ms: X``.
 
     .venv/bin/python benchmarks/graph_latency.py [--seconds 30] [--estimator truth|hasel]
+        [--executor events|single]
 """
 from __future__ import annotations
 
@@ -47,6 +52,7 @@ import rclpy, sys
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from hasel_interfaces.msg import RigMeasurement, VoltageCommand
+from hasel_driver.nodes.spin import make_executor, spin
 rclpy.init()
 n = Node("echo")
 q = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -56,8 +62,10 @@ def cb(m):
     c.header.stamp = n.get_clock().now().to_msg(); c.voltage_v = m.voltage_v; pub.publish(c)
 n.create_subscription(RigMeasurement, "/bench/meas", cb, q)
 print("ECHO READY", flush=True)
+ex = make_executor(n.context)
+ex.add_node(n)
 try:
-    rclpy.spin(n)
+    spin(ex, n.context)
 except BaseException:
     pass
 """
@@ -122,7 +130,14 @@ def main() -> int:
     ap.add_argument("--estimator", choices=("truth", "hasel"), default="truth")
     ap.add_argument("--sensor-rate-hz", type=float, default=1000.0)
     ap.add_argument("--control-rate-hz", type=float, default=500.0)
+    ap.add_argument("--executor", choices=("events", "single"), default=None,
+                    help="HASEL_EXECUTOR for every node (default: the environment's, else "
+                    "events)")
     args = ap.parse_args()
+    from hasel_driver.nodes.spin import EXECUTOR_ENV, executor_kind
+    if args.executor:
+        os.environ[EXECUTOR_ENV] = args.executor
+    kind = executor_kind()
 
     from graph_helpers import read_bag
     from ros_helpers import DomainLease, ros_env
@@ -131,7 +146,8 @@ def main() -> int:
     from hasel_bringup.runner import GraphDescription, GraphRunner
 
     lease = DomainLease()
-    env = ros_env(lease.domain_id, {"ROS_LOG_DIR": tempfile.mkdtemp(prefix="hasel-bench-")})
+    env = ros_env(lease.domain_id, {"ROS_LOG_DIR": tempfile.mkdtemp(prefix="hasel-bench-"),
+                                    EXECUTOR_ENV: kind})
     tmp = Path(tempfile.mkdtemp(prefix="hasel-graph-latency-"))
     ov = [f"sim.sensor_rate_hz={args.sensor_rate_hz}", f"controller.rate_hz={args.control_rate_hz}",
           f"recorder.output_dir={tmp}", "recorder.bag_name=bench",
@@ -149,7 +165,8 @@ def main() -> int:
     from hasel_interfaces.srv import SetTipPosition
 
     print(f"graph_latency: {args.seconds:g} s real time, sensor {args.sensor_rate_hz:g} Hz, "
-          f"controller {args.control_rate_hz:g} Hz, estimator {args.estimator}", flush=True)
+          f"controller {args.control_rate_hz:g} Hz, estimator {args.estimator}, executor {kind}",
+          flush=True)
     try:
         runner.start()
         ctx = Context()

@@ -40,13 +40,14 @@ import time
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
 from ..bag_writer import BagWriter
 from ..graph_topics import DEFAULT_RECORDED, resolve_topics
+from hasel_driver.nodes.spin import executor_name, make_executor, spin
 from hasel_sim.nodes.ready import READY_QOS, RECORDER_READY_TOPIC
 from hasel_sim.nodes.ros_params import declare_table
 
@@ -161,15 +162,16 @@ def main(args=None) -> int:
     rclpy.init(args=args)
     try:
         node = RecorderNode()
-    except Exception as exc:  # noqa: BLE001 - bad parameters, existing bag
+        executor = make_executor(node.context)
+    except Exception as exc:  # noqa: BLE001 - bad parameters, existing bag, HASEL_EXECUTOR
         print(f"hasel_recorder: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    node.get_logger().info(f"executor: {executor_name(executor)}")
     print("hasel_recorder READY", flush=True)
     try:
-        executor.spin()
+        spin(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

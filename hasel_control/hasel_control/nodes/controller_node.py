@@ -28,8 +28,13 @@ Gains (``K_b_tilde``, ``K_tilde``, ``K_phi_tilde``, ``K_Q_tilde``, ``r55``,
 ``K_int``, ``integral_action``) can be changed at run time; a change is
 validated by :class:`hasel_control.Gains` and refused with the reason if bad.
 
-The setpoint service computes the equilibrium (U*, x*) in its own thread, so
-the control loop keeps its rate while it does.
+The setpoint service computes the equilibrium (U*, x*) (50-400 ms) in its own
+thread, so the control loop keeps its rate while it does: it lives on a
+companion node ``hasel_controller_setpoint`` in the same process, spun by its
+own SingleThreadedExecutor in a background thread, while the control node
+(estimates, timer, parameters) runs on the executor that ``HASEL_EXECUTOR``
+chooses (``hasel_driver.nodes.spin``; default the EventsExecutor, which is
+single-threaded and takes no ``async`` callbacks).
 
 Run::
 
@@ -45,11 +50,11 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from hasel_driver.nodes.spin import executor_name, make_executor, spin
 from hasel_interfaces.msg import ControllerStatus, StateEstimate, VoltageCommand
 from hasel_interfaces.srv import SetTipPosition
 from hasel_model import HaselModel, HaselParameters
@@ -199,20 +204,46 @@ class ControllerNode(Node):
         self._last_out = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        control = MutuallyExclusiveCallbackGroup()
-        service = MutuallyExclusiveCallbackGroup()
         self.pub_cmd = self.create_publisher(VoltageCommand, COMMAND_TOPIC, QOS)
         self.pub_status = self.create_publisher(ControllerStatus, STATUS_TOPIC, QOS)
-        self.create_subscription(StateEstimate, ESTIMATE_TOPIC, self._on_estimate, QOS,
-                                 callback_group=control)
-        self.create_service(SetTipPosition, SETPOINT_SERVICE, self._on_set_tip,
-                            callback_group=service)
-        self.create_timer(self.period_s, self._on_timer, callback_group=control)
+        self.create_subscription(StateEstimate, ESTIMATE_TOPIC, self._on_estimate, QOS)
+        self.create_timer(self.period_s, self._on_timer)
+        #: the companion node that serves the setpoint (see the module docstring)
+        self.setpoint_node = Node("hasel_controller_setpoint", context=self.context,
+                                  **{k: v for k, v in kwargs.items() if k == "namespace"})
+        self.setpoint_node.create_service(SetTipPosition, SETPOINT_SERVICE, self._on_set_tip)
+        self._setpoint_thread = None
+        self._setpoint_stop = threading.Event()
         self.get_logger().info(
             f"IDA-PBC{' + IA' if self.ctl.gains.integral_action else ''}, n = {self.n}, "
             f"{self.p['rate_hz']:g} Hz ({self.p['trigger']}-triggered), stale after "
             f"{self.p['stale_timeout_s'] * 1e3:g} ms, limits [{self.ctl.min_voltage_v:g}, "
             f"{self.ctl.voltage_limit_v:g}] V; no setpoint yet (idle, 0 V)")
+
+    # ------------------------------------------------------------ setpoint thread
+    def start_setpoint_thread(self) -> None:
+        """Serve the setpoint from a background thread (its own executor)."""
+        ex = SingleThreadedExecutor(context=self.context)
+        ex.add_node(self.setpoint_node)
+
+        def run():
+            try:
+                spin(ex, self.context, stop=self._setpoint_stop)
+            except BaseException:  # noqa: BLE001 - shutdown (SIGINT/SIGTERM) or exit
+                pass
+            finally:
+                ex.shutdown(timeout_sec=0.1)
+        self._setpoint_thread = threading.Thread(target=run, name="setpoint", daemon=True)
+        self._setpoint_thread.start()
+
+    def destroy_node(self):
+        self._setpoint_stop.set()
+        t = self._setpoint_thread
+        if t is not None:
+            t.join(1.0)   # a service call in progress finishes first (<= ~0.4 s)
+        if t is None or not t.is_alive():
+            self.setpoint_node.destroy_node()
+        return super().destroy_node()
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):
@@ -367,12 +398,21 @@ def main(args=None) -> int:
         print(f"hasel_controller: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
-    executor = MultiThreadedExecutor(num_threads=2, context=node.context)
+    try:
+        executor = make_executor(node.context)
+    except ValueError as exc:   # a bad HASEL_EXECUTOR
+        print(f"hasel_controller: cannot start: {exc}", file=sys.stderr)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 1
     executor.add_node(node)
+    node.start_setpoint_thread()
+    node.get_logger().info(f"executor: {executor_name(executor)} (setpoint service: single, "
+                           "own thread)")
     print("hasel_controller READY", flush=True)
     rc = 0
     try:
-        executor.spin()
+        spin(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001

@@ -47,6 +47,7 @@ from ..safety import OutputGuard  # noqa: E402
 from .output_params import (GUARD_PARAMETERS, GUARD_PARAMS, declare_table,  # noqa: E402,F401
                             guard_config_from)
 
+from .spin import make_executor, spin  # noqa: E402
 from .rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC, ESTOP_SERVICE,  # noqa: E402,F401
                          MEASUREMENT_QOS, MEASUREMENT_TOPIC, RESET_SERVICE, STATUS_QOS,
                          STATUS_TOPIC)
@@ -339,12 +340,16 @@ class DriverNode(Node):
 
 
 def spin_safely(node: DriverNode, executor=None) -> int:
-    """Spin ``node`` until shutdown; on any way out, drive and hold 0 V. Returns an exit code."""
+    """Spin ``node`` until shutdown; on any way out, drive and hold 0 V. Returns an exit code.
+
+    Without ``executor``, the one chosen by ``HASEL_EXECUTOR`` (:mod:`.spin`)."""
     rc = 0
     reason = "shutdown"
     try:
         if executor is None:
-            rclpy.spin(node)
+            executor = make_executor(node.context)
+            executor.add_node(node)
+            spin(executor, node.context)
         else:
             executor.add_node(node)
             executor.spin()

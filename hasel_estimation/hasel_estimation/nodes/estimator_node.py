@@ -29,6 +29,7 @@ from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from hasel_driver.nodes.spin import make_executor, spin  # noqa: E402
 from hasel_interfaces.msg import RigMeasurement, StateEstimate  # noqa: E402
 from hasel_model import HaselModel, HaselParameters  # noqa: E402
 
@@ -171,10 +172,13 @@ class EstimatorNode(Node):
 def main(args=None) -> int:
     rclpy.init(args=args)
     node = None
+    executor = None
     rc = 0
     try:
         node = EstimatorNode()
-        rclpy.spin(node)
+        executor = make_executor(node.context)
+        executor.add_node(node)
+        spin(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - bad parameters at start-up
@@ -186,6 +190,8 @@ def main(args=None) -> int:
             print(f"hasel_estimator: {type(exc).__name__}: {exc}", file=sys.stderr)
             rc = 1
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=0.1)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

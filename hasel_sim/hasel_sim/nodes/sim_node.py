@@ -40,11 +40,12 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -62,6 +63,7 @@ from ..sim_core import SimRig
 from .ready import READY_QOS
 from .ros_params import declare_table
 
+from hasel_driver.nodes.spin import executor_name, make_executor, spin
 from hasel_driver.nodes.rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC,  # noqa: F401
                                           ESTOP_SERVICE, MEASUREMENT_QOS, MEASUREMENT_TOPIC,
                                           RESET_SERVICE, STATUS_QOS, STATUS_TOPIC)
@@ -196,6 +198,8 @@ class SimNode(Node):
         self._last_status_key = None
         self._overruns = 0
         self._pending_dist = []
+        #: set when duration_s of sim time has run (real-time modes): main stops spinning
+        self.finished = threading.Event()
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.pub_meas = self.create_publisher(RigMeasurement, MEASUREMENT_TOPIC, MEASUREMENT_QOS)
@@ -388,8 +392,11 @@ class SimNode(Node):
             self._next_status_s = t + 1.0 / self.p["status_rate_hz"]
 
     def _on_timer(self) -> None:
+        if self.finished.is_set():
+            return
         if self.p["duration_s"] and self.rig.time_s >= self.p["duration_s"] - 1e-9:
-            raise SystemExit(0)
+            self.finished.set()   # main's spin loop returns: exit 0
+            return
         self.tick()
 
     def _publish_status(self) -> None:
@@ -505,15 +512,22 @@ def main(args=None) -> int:
         print(f"hasel_sim: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor(context=node.context)
+    try:
+        executor = make_executor(node.context)
+    except ValueError as exc:   # a bad HASEL_EXECUTOR
+        print(f"hasel_sim: cannot start: {exc}", file=sys.stderr)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 1
     executor.add_node(node)
     rc = 0
+    node.get_logger().info(f"executor: {executor_name(executor)}")
     print("hasel_sim READY", flush=True)
     try:
         if node.lockstep:
             node.run_lockstep(executor)
         else:
-            executor.spin()
+            spin(executor, node.context, stop=node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:
