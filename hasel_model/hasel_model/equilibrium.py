@@ -20,6 +20,9 @@ from .errors import ConvergenceError, InputError, UnreachableSetpointError
 from .model import HaselModel
 
 THETA_RANGE_RAD = (-0.6, 1.2)
+# residual accepted for a steady state with backward-bent joints, relative to the
+# chain's weight torque (see EquilibriumSolver._solve)
+KINK_RESIDUAL = 1e-4
 
 
 class InvariantCurve:
@@ -89,9 +92,29 @@ class EquilibriumSolver:
         gp = m._grad_parts(s, geo)
         return gp["theta"] + geo.d * gp["l_p"], x, vc
 
-    def _solve(self, U, guess):
+    def _solve(self, U, guess, allow_negative=False):
+        """A root near ``guess``, or None.
+
+        ``allow_negative``: accept joints bent backwards (theta < 0), where nothing
+        zips. Only for guesses on the branch from rest (a continuation step or an
+        earlier solution): in a long hanging chain the base joints bend backwards
+        under the weight of the curled links beyond them (n >= 32 with the default
+        links). Elsewhere a theta < 0 root at U != 0 is spurious.
+        """
         guess = np.asarray(guess, float)
         tol = 1e-10 * max(1.0, float(np.max(self.model.params.K_b)))
+        if allow_negative:
+            # Least squares: where a joint sits at the kink of the one-sided zipping
+            # torque there may be no exact root, only a settled state whose residual is
+            # tiny against the torques the chain carries (its weight times its length).
+            sol = root(lambda th: self._residual(th, U)[0], guess, method="lm",
+                       options={"xtol": 1e-14, "ftol": 1e-14})
+            p = self.model.params
+            weight_nm = float(p.g) * float(np.sum(p.m)) * float(np.sum(p.L_p))
+            if (np.all(np.isfinite(sol.x)) and np.max(np.abs(self._residual(sol.x, U)[0]))
+                    <= KINK_RESIDUAL * max(weight_nm, float(np.max(p.K_b)))):
+                return sol.x
+            return None
         for g in (guess, 0.5 * guess + 5e-4, np.full(self.model.n, 1e-3)):
             sol = root(lambda th: self._residual(th, U)[0], g, method="hybr",
                        options={"xtol": 1e-13})
@@ -117,9 +140,11 @@ class EquilibriumSolver:
         if theta_guess is not None:
             th = self._solve(Ua, theta_guess)
         if th is None and self._last is not None and abs(self._last[0] - Ua) <= 0.05 * max(Ua, 1e-300):
-            th = self._solve(Ua, self._last[1])
+            th = self._solve(Ua, self._last[1], allow_negative=bool(np.any(self._last[1] < 0)))
         if th is None:
             th = self._direct(Ua)
+        if th is None:
+            th = self._simulated(Ua)
         if th is None:
             th = self._continuation(Ua)
         self._last = (Ua, th.copy())
@@ -139,6 +164,26 @@ class EquilibriumSolver:
         if not found:
             return None
         return min(found, key=lambda t: float(np.sum(t)))
+
+    def _simulated(self, U):
+        """The state a fast-path simulation from rest settles to, polished by a root
+        solve that accepts backward-bent joints; None if it does not settle.
+
+        For long chains, whose base joints bend backwards (theta < 0, where nothing
+        zips), the equilibria are not unique: a quasi-static continuation in U can
+        follow another branch than the motion from rest (n = 32 at 3 kV: tip 1.46 cm
+        against 2.65 cm reached from rest). The simulation is the definition of
+        "reached from rest".
+        """
+        from .fast import FastSimulator
+        p = self.model.params
+        t_settle = 30.0 * float(np.max(p.L / (p.R + p.r_L)) + np.max(p.b / p.K_b))
+        fs = FastSimulator(p)
+        run = fs.simulate(np.array([0.0, 0.5 * t_settle, t_settle]), U)
+        th_end = run.states[-1, 0, :]
+        if np.max(np.abs(th_end - run.states[-2, 0, :])) > 1e-5 * max(1e-3, float(np.max(np.abs(th_end)))):
+            return None
+        return self._solve(U, th_end, allow_negative=True)
 
     def _continuation(self, U):
         """Follow the branch from rest to U, halving the voltage step on failure."""

@@ -139,3 +139,22 @@ def test_equilibrium_for_other_n_is_a_true_root(n):
     assert np.all(eq.state[:n] > 1e-3)
     res = model.rhs(eq.state, 10e3)
     assert np.max(np.abs(res[model.layout.slices["p"]])) < 1e-9
+
+
+def test_equilibrium_of_a_long_chain_is_the_state_reached_from_rest():
+    """n = 32 at 3 kV: the hanging chain's base joint bends backwards under the curled
+    links beyond it. The old solver failed here; a quasi-static continuation that
+    accepts theta < 0 lands on another branch (tip 1.46 cm). The steady state reached
+    from rest is the fast path's settled simulation (2.65 cm)."""
+    from hasel_model.fast import FastSimulator
+    n, U = 32, 3000.0
+    model = HaselModel(HaselParameters.default(n=n))
+    eq = EquilibriumSolver(model).at_voltage(U)
+    theta = eq.state[:n]
+    assert theta.min() < -1e-3                        # bent backwards at the base
+    run = FastSimulator(model.params).simulate(np.array([0.0, 150.0, 300.0]), U)
+    assert abs(eq.tip_m - run.tip_m[-1]) <= 2e-4
+    np.testing.assert_allclose(theta, run.states[-1, 0, :], rtol=0, atol=2e-4)
+    # a steady state: no torque left on the momenta (up to the kink tolerance)
+    res = model.rhs(eq.state, U)
+    assert np.max(np.abs(res[model.layout.slices["p"]])) < 1e-5
