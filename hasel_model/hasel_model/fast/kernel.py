@@ -743,10 +743,16 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         for q in range(S):
             for i in range(n):
                 k3[q, i] = (xn[q, i] - psi[q, i]) / (_D * hh)
-                err[q, i] = hh * (_E1 * k1[q, i] + _E2 * k2[q, i] + _E3 * k3[q, i])
-        _solve(LU, piv, err, GR)
-        en = _wnorm(err, xn, atol, rtol)
-        fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
+        if replay:                         # no error control: skip the estimate
+            en = 0.0
+            fac = 1.0
+        else:
+            for q in range(S):
+                for i in range(n):
+                    err[q, i] = hh * (_E1 * k1[q, i] + _E2 * k2[q, i] + _E3 * k3[q, i])
+            _solve(LU, piv, err, GR)
+            en = _wnorm(err, xn, atol, rtol)
+            fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
         if en > 1.0 and not replay:
             n_rej += 1
             h = hh * max(0.2, fac)
