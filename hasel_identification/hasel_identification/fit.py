@@ -263,13 +263,31 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
         def key(z):
             return tuple(np.round(np.asarray(z, dtype=float), 15))
 
+        spec_cols = {}
+
+        def column_point(z, j):
+            """The point of column j's forward difference at z, and its step."""
+            dz = h * max(1.0, abs(z[j]))
+            zj = np.array(z, dtype=float)
+            zj[j] += dz
+            return zj, dz
+
         def fun(z):
             k = key(z)
             if k not in cache:
                 if len(cache) > 8:
                     cache.clear()
-                r = ev.residuals([z], replay=state["frozen"])[0]
-                cache[k] = (r, state["frozen"] or ev.last_step_times[0])
+                    spec_cols.clear()
+                frozen = state["frozen"]
+                # with frozen steps the first columns of the Jacobian at z can be
+                # simulated now, on the cores that would idle during this residual;
+                # they are used if LM accepts z (else they are wasted, not waited for)
+                n_spec = min(p, ev.workers - 1) if frozen is not None else 0
+                cols = [column_point(z, j) for j in range(n_spec)]
+                out = ev.residuals([z] + [c for c, _ in cols], replay=frozen)
+                r = out[0]
+                cache[k] = (r, frozen or ev.last_step_times[0])
+                spec_cols[k] = dict(enumerate(out[1:]))
                 state["evaluations"] += 1
                 report("residual", z, r)
             return cache[k][0]
@@ -283,17 +301,14 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
             f_base = fun(z)
             replay = cache[key(z)][1]
             frozen = state["frozen"] is not None
-            pts = [] if frozen else [z]
-            steps = []
-            for j in range(p):
-                dz = h * max(1.0, abs(z[j]))
-                zj = z.copy()
-                zj[j] += dz
-                pts.append(zj)
-                steps.append(dz)
+            ready = spec_cols.get(key(z), {}) if frozen else {}
+            todo = [j for j in range(p) if j not in ready]
+            pts = ([] if frozen else [z]) + [column_point(z, j)[0] for j in todo]
             out = ev.residuals(pts, replay=replay)
-            f0, cols = (f_base, out) if frozen else (out[0], out[1:])
-            J = np.column_stack([(c - f0) / s for c, s in zip(cols, steps)])
+            f0, sims = (f_base, out) if frozen else (out[0], out[1:])
+            cols = dict(ready)
+            cols.update(zip(todo, sims))
+            J = np.column_stack([(cols[j] - f0) / column_point(z, j)[1] for j in range(p)])
             state["last_J"] = (key(z), J)
             report("jacobian", z, f0)
             return J
@@ -305,6 +320,7 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
         if freeze_steps:
             state["frozen"] = cache[key(z0)][1]
             cache.clear()                  # z0 again, on its own replayed steps
+            spec_cols.clear()
         kw = dict(jac=jac, method=method, ftol=ftol, xtol=xtol, gtol=1e-10, x_scale=1.0)
         if method == "trf":
             kw["bounds"] = spec.z_bounds()
