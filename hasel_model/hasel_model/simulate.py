@@ -66,7 +66,7 @@ def _simulate_fast(model, t, voltage, x0, d_u, d_a, rtol) -> SimulationResult:
     xf = None if x0 is None else fs.from_full(model, model.layout.check(x0, "initial state"))
     run = fs.simulate(t, voltage, x0=xf, d_u=d_u, d_a=d_a)
     # the held input the kernel integrated (voltage + d_a), vectorised
-    tu, uk, _ = fs.last_knots
+    tu, uk, _ = run.knots
     cum = np.concatenate([[0.0], np.cumsum(uk[:-1] * np.diff(tu))])
 
     def integral(tt):

@@ -31,6 +31,7 @@ class FastRun:
     tip_m : (N,) tip position, m
     step_times_s : end times of the accepted steps (to replay, see ``simulate(steps=)``)
     stats : dict of integrator counters (steps, rejected, jacobians, rhs)
+    knots : (tu, u, d_u), the zero-order-hold input the kernel integrated (u includes d_a)
     """
 
     t_s: np.ndarray
@@ -39,6 +40,7 @@ class FastRun:
     step_times_s: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
     simulator: "FastSimulator" = field(default=None, repr=False)
+    knots: tuple | None = field(default=None, repr=False)
 
     @property
     def l_p(self) -> np.ndarray:
@@ -309,8 +311,7 @@ class FastSimulator:
         theta = X[:, 0, :]
         tips = np.sum(self.B[15] * np.sin(np.cumsum(theta, axis=1)), axis=1)
         n_out = int(stats[7])
-        self.last_knots = (tu, u, du)
-        return FastRun(t_s=t, states=X, tip_m=tips, simulator=self,
+        return FastRun(t_s=t, states=X, tip_m=tips, simulator=self, knots=(tu, u, du),
                        step_times_s=steps_out[:n_out].copy() if n_out >= 0 else None,
                        stats={"steps": int(stats[1]), "rejected": int(stats[2]),
                               "newton_failures": int(stats[3]), "jacobians": int(stats[4]),
