@@ -4,7 +4,10 @@ For every effect kind of the test-only truth generator (tests/hidden_effects.py)
 and for null records (no effect), draws magnitudes and seeds at random, runs
 the whole diagnosis on the data alone, and counts: named correctly, named
 wrongly, missed (no cause named) and false discoveries (a cause named on a
-null). Also times a full diagnosis of 60 s at 1 kHz (target <= 60 s) against
+null). A draw whose truth fell into the base model's straight-configuration
+trap (a joint held bent backwards under voltage, docs/model.md; seen with
+tip loads) is marked "trapped" and still counted by its outcome; the rate
+without those draws is printed too. Also times a full diagnosis of 60 s at 1 kHz (target <= 60 s) against
 the baseline fit alone measured in the same run.
 
     .venv/bin/python benchmarks/discovery_rate.py [--draws 2] [--nulls 4] [--duration 45]
@@ -46,7 +49,8 @@ def main():
     print(f"full diagnosis of 60 s at 1 kHz: {t_full:.1f} s (target <= 60 s); baseline fit "
           f"{tm['baseline']:.1f} s; candidate fits {tm['candidates_sum']:.1f} s of CPU on 2 "
           f"workers; ratio full/baseline {t_full / tm['baseline']:.2f}")
-    counts = {"correct": 0, "wrong": 0, "missed": 0, "false": 0, "nulls": 0, "effects": 0}
+    counts = {"correct": 0, "wrong": 0, "missed": 0, "false": 0, "nulls": 0, "effects": 0,
+              "trapped": 0, "trapped_correct": 0}
     per_kind = {}
     cases = [(k, i) for k in a.kinds for i in range(a.draws)] + [(None, i) for i in range(a.nulls)]
     for kind, i in cases:
@@ -66,7 +70,12 @@ def main():
             outcome = "correct" if cause == kind else ("missed" if cause is None else "wrong")
             counts[outcome] += 1
             per_kind.setdefault(kind, []).append(outcome)
+            if d["trapped_fraction"] > 0:
+                counts["trapped"] += 1
+                counts["trapped_correct"] += outcome == "correct"
         eff = ", ".join(f"{k}={v:.3g}" for k, v in d["effect"].items())
+        if d["trapped_fraction"] > 0:
+            eff += f"; truth trapped {100 * d['trapped_fraction']:.0f} % of the time"
         print(f"{str(kind):20s} seed {seed:10d} [{eff}] -> {str(cause):20s} {outcome:8s} "
               f"gain {s['gain_pct_points']:6.2f} pp  white {s['residual_white_before']!s:5s}"
               f"->{s['residual_white_after']!s:5s} ({dt:.0f} s)", flush=True)
@@ -74,6 +83,10 @@ def main():
     print(f"named correctly {counts['correct']}, named wrongly {counts['wrong']}, missed "
           f"{counts['missed']} (of {counts['effects']} effects); false discoveries "
           f"{counts['false']} (of {counts['nulls']} nulls)")
+    n_free = counts["effects"] - counts["trapped"]
+    print(f"draws whose truth fell into the base model's trap: {counts['trapped']} (named "
+          f"correctly {counts['trapped_correct']}); recovery without them: "
+          f"{(counts['correct'] - counts['trapped_correct']) / max(n_free, 1):.3f} of {n_free}")
     print(f"recovery_rate: {counts['correct'] / max(counts['effects'], 1):.3f}")
     print(f"false_discovery_rate: {counts['false'] / max(counts['nulls'], 1):.3f}")
 

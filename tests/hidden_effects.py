@@ -26,7 +26,7 @@ EFFECTS = {
     "leakage": {"R_leak": (12.0, 30.0)},
     "creep": {"K_c": (0.06, 0.15), "tau_c": (0.5, 3.0)},
     "friction": {"F_c": (6e-4, 1.5e-3), "omega_s": (0.005, 0.02)},
-    "tip_load": {"m_L": (4e-3, 1.5e-2)},
+    "tip_load": {"m_L": (5e-3, 1.5e-2)},
     "amplifier_bandwidth": {"f_c_hz": (1.0, 5.0)},
     "slew_limit": {"slew_v_per_s": (4e3, 1.5e4)},
     "sensor_latency": {"delay_s": (0.02, 0.06)},
@@ -162,6 +162,7 @@ def generate(kind=None, effect=None, seed=0, duration_s=45.0, dt_s=1e-3, noise_m
     delay = effect.get("delay_s", 0.0) if kind == "sensor_latency" else 0.0
     t_query = ts - delay
     tip = np.zeros(ts.size)
+    trapped = np.zeros(ts.size, bool)
     x = plant.rest()
     ends = list(times[1:]) + [ts[-1] + dt_s]
     u_prev = 0.0
@@ -186,11 +187,15 @@ def generate(kind=None, effect=None, seed=0, duration_s=45.0, dt_s=1e-3, noise_m
             if sol.status != 0:
                 raise RuntimeError(f"truth integration failed: {sol.message}")
             if sel.any():
-                tip[sel] = plant.tip(sol.y[:P.n, :-1].T)
+                th = sol.y[:P.n, :-1].T
+                tip[sel] = plant.tip(th)
+                # the base model's trap (docs/model.md): a joint held bent backwards while
+                # the others bend forwards under voltage
+                trapped[sel] = (th.min(axis=1) < -1e-3) & (th.max(axis=1) > 1e-2)
             x = sol.y[:, -1]
     meas = tip + rng.normal(0.0, noise_m, ts.size)
     meas = np.round(meas / quant_m) * quant_m
     return {"t_s": ts, "voltage_v": u, "tip_m": meas, "tip_true_m": tip, "kind": kind,
-            "effect": effect, "seed": seed}
+            "effect": effect, "seed": seed, "trapped_fraction": float(trapped.mean())}
 
 

@@ -102,13 +102,18 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
             results[nme], times[nme] = res, dt
             say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
     white_before = diag_before["whiteness"]["white"]
-    decision = rank(base, results, white_before)
+    # the validation fit of a model whose only error is the sensor noise
+    y_val = data.y_fit[data.val]
+    spread = float(np.linalg.norm(y_val - y_val.mean()))
+    floor = 100.0 * (1.0 - sigma * np.sqrt(y_val.size) / spread) if spread > 0 else float("nan")
+    decision = rank(base, results, white_before, noise_floor_pct=floor)
     # A candidate fitted from the nominal start may have found a better minimum of the
     # base parameters, not a better model: refit the baseline from each plausible
     # candidate's base parameters, and rank against the better baseline.
     refits, tried = [], set()
     for _ in range(2):
-        todo = [nme for nme in decision["plausible"] if nme not in tried]
+        # the two best plausible ones: the decision is about the best and its runner-up
+        todo = [nme for nme in decision["plausible"][:2] if nme not in tried]
         improved = False
         for nme in todo:
             tried.add(nme)
@@ -123,7 +128,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                         base.y_sim[data.val], noise_rms_m=sigma)
         white_before = diag_before["whiteness"]["white"]
-        decision = rank(base, results, white_before)
+        decision = rank(base, results, white_before, noise_floor_pct=floor)
     best = decision["cause"] or (decision["ranking"][0] if decision["ranking"] else None)
     ext = results[best] if best else base
     diag_after = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
@@ -150,6 +155,8 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         "residual_white_after": bool(diag_after["whiteness"]["white"]
                                      if decision["cause"] else white_before),
         "noise_rms_m": sigma,
+        "noise_floor_fit_pct": floor,
+        "min_gain_pct_points": decision["min_gain_pp"],
         "compared_candidate": best,
         "baseline_refits": refits,
         "timing_s": {"baseline": t_base, "total": time.perf_counter() - t_start,

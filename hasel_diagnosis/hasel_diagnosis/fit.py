@@ -231,9 +231,10 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
                      success=bool(best.success), message=str(best.message))
 
 
-def _fit_candidate_from(data, base, start, candidate, free, stage1_nfev, stage2_nfev):
-    """One start of :func:`fit_candidate`: base parameters ``base`` with the free ones at
-    ``start`` (a dict, or {} for base's own values)."""
+def _stage1_from(data, base, start, candidate, stage1_nfev):
+    """Steps 1-2 of :func:`fit_candidate` from one start: base parameters ``base`` with the
+    free ones at ``start`` (a dict, or {} for base's own values), held; the grid scan and
+    the fit of the candidate's own parameters. None if no grid point simulates."""
     y, est = data.y_fit, data.est
     held = base.replace(**start) if start else base
     model = CandidateModel(data, held, candidate, free=())
@@ -250,18 +251,8 @@ def _fit_candidate_from(data, base, start, candidate, free, stage1_nfev, stage2_
     if best_pt is None:
         return None
     grid = {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt)}
-    stage1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=grid)
-    ext = {k: v for k, v in stage1.params.items() if "." in k}
-    res = fit(data, base, candidate, start=start, free=free, max_nfev=stage2_nfev,
-              start_ext=ext)
-    res.nfev += stage1.nfev
-    if stage1.sse_est < res.sse_est:  # the joint polish never makes it worse
-        stage1.k_params = res.k_params
-        stage1.aic, stage1.bic = _aic_bic(stage1.sse_est, stage1.n_est, res.k_params)
-        stage1.params = {**{k: held.values[k][0] for k in free}, **ext}
-        stage1.base = held
-        return stage1
-    return res
+    return held, fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev,
+                     start_ext=grid)
 
 
 def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_FREE,
@@ -271,27 +262,36 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
     base parameters held, a fit of the candidate's own parameters from the best grid
     point, then a joint polish of all free parameters together.
 
-    The three steps run from the fitted baseline and, when ``nominal`` is given (the
-    parameters the baseline fit itself started from), from there too; the start with
-    the lower estimation error wins. The second start is needed because a baseline
-    fitted to data with an unmodelled effect has bent its free parameters to absorb
-    it (a leakage divider makes gamma1 fall by half, friction makes K_b fall by five):
-    from there the true cause does not fit, since the base parameters must first walk
-    back, which a 6-evaluation polish cannot do (docs/diagnosis.md, "Why two starts").
+    Steps 1-2 run with the base held at the fitted baseline and, when ``nominal`` is
+    given (the parameters the baseline fit itself started from), at those too; the
+    joint polish starts from the one with the lower estimation error. The second start
+    is needed because a baseline fitted to data with an unmodelled effect has bent its
+    free parameters to absorb it (a leakage divider halves gamma1, friction cuts K_b by
+    five): from there the true cause does not fit, since the base parameters must first
+    walk back, which a 6-evaluation polish cannot do (docs/diagnosis.md, "Two starts").
     """
-    starts = [(baseline.base, dict(baseline.params))]
+    starts = [baseline.base]
     if nominal is not None:
-        starts.append((nominal, {}))
-    best = None
-    nfev = 0
-    for base, start in starts:
-        res = _fit_candidate_from(data, base, start, candidate, free, stage1_nfev, stage2_nfev)
-        if res is None:
+        starts.append(nominal)
+    best, nfev = None, 0
+    for base in starts:
+        out = _stage1_from(data, base, {}, candidate, stage1_nfev)
+        if out is None:
             continue
-        nfev += res.nfev
-        if best is None or res.sse_est < best.sse_est:
-            best = res
+        nfev += out[1].nfev
+        if best is None or out[1].sse_est < best[1].sse_est:
+            best = out
     if best is None:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
-    best.nfev = nfev
-    return best
+    held, stage1 = best
+    ext = {k: v for k, v in stage1.params.items() if "." in k}
+    res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev, start_ext=ext)
+    res.nfev += nfev
+    if stage1.sse_est < res.sse_est:  # the joint polish never makes it worse
+        stage1.k_params = res.k_params
+        stage1.aic, stage1.bic = _aic_bic(stage1.sse_est, stage1.n_est, res.k_params)
+        stage1.params = {**{k: float(held.values[k][0]) for k in free}, **ext}
+        stage1.base = held
+        stage1.nfev = res.nfev
+        return stage1
+    return res

@@ -2,7 +2,7 @@
 import numpy as np
 
 from hasel_diagnosis.residuals import diagnose_residual, lag_estimate
-from hasel_diagnosis.rank import rank
+from hasel_diagnosis.rank import MIN_GAIN_FLOOR_PP, MIN_GAIN_PP, min_gain_pp, rank
 from hasel_diagnosis.fit import nrmse_fit_pct
 
 
@@ -51,3 +51,21 @@ def test_rank_rules():
     assert rank(b, {"a": _F(0.2, 95.0, -100)}, True)["cause"] is None
     small = rank(b, {"a": _F(0.9, 90.1, -100)}, False)
     assert small["cause"] is None and small["plausible"] == []
+
+
+def test_gain_bar_follows_the_headroom_above_the_noise_floor():
+    # far from the floor: the fixed bar; near it: half the headroom, never below 0.1 pp
+    assert min_gain_pp(95.0, 99.7) == MIN_GAIN_PP
+    assert abs(min_gain_pp(99.45, 99.7) - 0.125) < 1e-12
+    assert min_gain_pp(99.69, 99.7) == MIN_GAIN_FLOOR_PP
+    assert min_gain_pp(99.8, 99.7) == MIN_GAIN_FLOOR_PP
+    assert min_gain_pp(99.45, None) == MIN_GAIN_PP
+    b = _F(1.0, 99.45, 0.0)
+    # a 0.2 pp gain removing 60 % of the residual power: named near the floor only
+    cand = {"a": _F(0.4, 99.65, -3000), "b": _F(0.95, 99.46, -20)}
+    assert rank(b, cand, False)["cause"] is None
+    near = rank(b, cand, False, noise_floor_pct=99.7)
+    assert near["cause"] == "a" and near["min_gain_pp"] == 0.125
+    # the floor bar still refuses a null-sized gain (< 0.05 pp measured on null records)
+    tiny = {"a": _F(0.5, 99.49, -3000)}
+    assert rank(b, tiny, False, noise_floor_pct=99.5)["cause"] is None

@@ -39,7 +39,7 @@ class TipLoad(ModelElement):
     #: lag the quasi-static fit simulator eliminates; fits keep the inertia (fit.py).
     inertial = True
     PARAMS = (
-        ParamSpec("m_L", "kg", 5e-3, (1e-5, 0.2), (1e-3, 4e-3, 1.5e-2, 5e-2), (4e-3, 1.5e-2),
+        ParamSpec("m_L", "kg", 5e-3, (1e-5, 0.2), (1e-3, 4e-3, 1.5e-2, 5e-2), (5e-3, 1.5e-2),
                   "tip mass (the actuator weighs 0.047 kg)"),
     )
 

@@ -1,0 +1,66 @@
+"""hasel-diagnose names a hidden leakage, tip load and friction from the data alone (issue 9).
+
+The kinds tests/test_diagnosis_hidden_effects.py lacked: found in 0/2 (leakage, tip
+load) and 1/2 (friction) benchmark draws before the candidate fits got their second
+start (the nominal parameters) and the tip load its inertia (docs/diagnosis.md).
+The records come from tests/hidden_effects.py (truth plant written independently of
+the catalogue, 20 um noise, 5 um quantisation); the CLI sees only a CSV file.
+
+The seeds are random draws (numpy default_rng(2026), two per kind, the draws in
+order, none left out); each seed also draws the effect's magnitude in the realistic
+range of hidden_effects.EFFECTS. None of these seeds was used while the diagnosis
+was being changed. The minimum validation gain is per kind (docs/diagnosis.md,
+"Detectable range"): a tip load is mostly absorbed by a stiffer K_b and gains only
+~0.04-0.06 pp per gram on these records (0.19-0.30 pp at 5 g, two seeds), so its
+minimum is 0.15 pp, above the diagnosis' own smallest bar (0.1 pp, rank.py); leakage
+and friction gain >= 1 pp at the weak ends of their ranges, and are asked 0.5 pp.
+"""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from hidden_effects import EFFECTS, generate  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+#: minimum validation gain (NRMSE points) the test requires, per kind.
+MIN_GAIN_PP = {"leakage": 0.5, "tip_load": 0.15, "friction": 0.5}
+#: (kind, seed): default_rng(2026).integers(1 << 30), six draws in this order.
+CASES = [("leakage", 914669162), ("leakage", 192129793), ("tip_load", 28365615),
+         ("tip_load", 687101529), ("friction", 392428666), ("friction", 501725625)]
+DURATION_S = 45.0
+
+
+def _diagnose(tmp_path, d):
+    csv = tmp_path / "measured.csv"
+    np.savetxt(csv, np.column_stack([d["t_s"], d["voltage_v"], d["tip_m"]]), delimiter=",",
+               header="t_s,voltage_v,tip_m", comments="", fmt="%.10g")
+    js = tmp_path / "out.json"
+    proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--report",
+                           str(tmp_path / "report"), "--json", str(js)],
+                          capture_output=True, text=True, timeout=170)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(js.read_text())
+
+
+@pytest.mark.parametrize("kind,seed", CASES)
+def test_hidden_effect_is_named(tmp_path, kind, seed):
+    d = generate(kind, seed=seed, duration_s=DURATION_S)
+    for k, v in d["effect"].items():            # the draw is inside the documented range
+        lo, hi = EFFECTS[kind][k]
+        assert lo <= v <= hi
+    # the truth stayed out of the base model's straight-configuration trap (docs/model.md),
+    # which no smooth model fits; the benchmark reports such draws separately
+    assert d["trapped_fraction"] == 0.0
+    out = _diagnose(tmp_path, d)
+    assert out["cause"] == kind, (d["effect"], out["verdict"])
+    assert out["gain_pct_points"] >= MIN_GAIN_PP[kind], (d["effect"], out["gain_pct_points"])
+    assert out["fit_extended_pct"] > out["fit_baseline_pct"]
+    assert out["residual_white_before"] is False
+    fitted = out["candidates"][kind]["params"]
+    for k, v in d["effect"].items():            # the fitted magnitude is the hidden one's order
+        assert 0.5 * v <= fitted[f"{kind}.{k}"] <= 2.0 * v, (k, v, fitted)
