@@ -13,11 +13,19 @@ wall time, after a setpoint of 2 cm, and prints
   graph's topics) after the recorder matched it; and, for information,
   messages each process says it published minus messages in the bag (this also
   counts what was published before discovery matched the recorder);
+* for information, each node's CPU use over the measured window (% of one
+  core, from /proc: user + system time of the process) and the machine's load
+  average at the end (the benchmark shares 2 cores with whatever else runs);
 * the baseline measured in the same run: the one-way latency of one
   publish -> echo -> receive hop pair between two processes with the same
   message types (RigMeasurement in, VoltageCommand out), and the ratio of the
   graph's p99 to the baseline's p99 (the echo process spins the same executor
   kind as the graph's nodes).
+
+The nodes run with the ``nice`` values of the graph description (the
+latency chain sim -> estimator -> controller before the recorder, all before
+other work on the machine); ``--no-priorities`` runs them at the benchmark's
+own priority. The header line says which.
 
 ``--executor events|single`` sets ``HASEL_EXECUTOR`` for every node
 (``hasel_driver.nodes.spin``; default: the environment's, else events).
@@ -25,7 +33,7 @@ wall time, after a setpoint of 2 cm, and prints
 Ends with ``p99_latency_ms: X``.
 
     .venv/bin/python benchmarks/graph_latency.py [--seconds 30] [--estimator truth|hasel]
-        [--executor events|single]
+        [--executor events|single] [--no-priorities]
 """
 from __future__ import annotations
 
@@ -69,6 +77,16 @@ try:
 except BaseException:
     pass
 """
+
+
+def cpu_s(pid):
+    """User + system CPU time of process ``pid`` so far, s (None if gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def pct(values, q):
@@ -133,6 +151,11 @@ def main() -> int:
     ap.add_argument("--executor", choices=("events", "single"), default=None,
                     help="HASEL_EXECUTOR for every node (default: the environment's, else "
                     "events)")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="extra parameter override for the graph (repeatable); printed in "
+                    "the header line")
+    ap.add_argument("--no-priorities", action="store_true",
+                    help="ignore the nodes' nice values in the graph description")
     args = ap.parse_args()
     from hasel_driver.nodes.spin import EXECUTOR_ENV, executor_kind
     if args.executor:
@@ -151,13 +174,17 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="hasel-graph-latency-"))
     ov = [f"sim.sensor_rate_hz={args.sensor_rate_hz}", f"controller.rate_hz={args.control_rate_hz}",
           f"recorder.output_dir={tmp}", "recorder.bag_name=bench",
-          "recorder.topics=" + json.dumps(DEFAULT_RECORDED + ["/bench/probe=std_msgs/msg/UInt64"])]
+          "recorder.topics=" + json.dumps(DEFAULT_RECORDED + ["/bench/probe=std_msgs/msg/UInt64"]),
+          *args.set]
     graph = GraphDescription.load(REPO / "hasel_bringup" / "config" / "sim_graph.yaml", ov)
     for node in graph.nodes:
         if node.name == "estimator" and args.estimator == "hasel":
             node.exe, node.ready = "hasel_estimator", "READY"
             node.params = {"dt_s": 1.0 / args.sensor_rate_hz}
-    runner = GraphRunner(graph, log_dir=tmp / "logs", echo=None, env=env)
+    runner = GraphRunner(graph, log_dir=tmp / "logs", echo=None, env=env,
+                         priorities=not args.no_priorities)
+    nice = ("priorities off" if args.no_priorities else "nice " + ", ".join(
+        f"{n.name} {n.nice}" for n in graph.nodes))
 
     import rclpy
     from rclpy.context import Context
@@ -165,8 +192,8 @@ def main() -> int:
     from hasel_interfaces.srv import SetTipPosition
 
     print(f"graph_latency: {args.seconds:g} s real time, sensor {args.sensor_rate_hz:g} Hz, "
-          f"controller {args.control_rate_hz:g} Hz, estimator {args.estimator}, executor {kind}",
-          flush=True)
+          f"controller {args.control_rate_hz:g} Hz, estimator {args.estimator}, executor {kind}, "
+          f"{nice}" + (f"; overrides {', '.join(args.set)}" if args.set else ""), flush=True)
     try:
         runner.start()
         ctx = Context()
@@ -194,7 +221,11 @@ def main() -> int:
                 time.sleep(max(0.0, t_next - time.monotonic()))
         th = threading.Thread(target=probe_loop, daemon=True)
         th.start()
+        procs = {c.spec.name: c.popen.pid for c in runner.children}
+        procs["benchmark"] = os.getpid()
+        cpu0, wall0 = {k: cpu_s(v) for k, v in procs.items()}, time.monotonic()
         why = runner.wait(timeout_s=args.seconds)
+        cpu1, wall1 = {k: cpu_s(v) for k, v in procs.items()}, time.monotonic()
         stop.set()
         th.join()
         time.sleep(0.2)
@@ -243,6 +274,10 @@ def main() -> int:
     print(f"recorder drops: {probe_drops} of {len(seq)} probe messages at 1 kHz after the first "
           f"one recorded; published - recorded incl. before discovery: {drops}; exit codes "
           f"{codes}")
+    cpu = ", ".join(f"{k} {100 * (cpu1[k] - cpu0[k]) / (wall1 - wall0):.0f}%" for k in procs
+                    if cpu0[k] is not None and cpu1[k] is not None)
+    print(f"CPU over the window (% of one core): {cpu}; load average "
+          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} cores")
     print(f"p99_latency_ms: {pct(lat_ms, 99):.3f}")
     return 0
 

@@ -36,6 +36,9 @@ Description format (see ``hasel_bringup/config/sim_graph.yaml``)::
         ready: "hasel_sim READY"
         ends_graph: false
         stop_last: false
+        nice: 0                    # scheduling priority (-20..19, lower = sooner; below 0
+                                   # needs CAP_SYS_NICE: without it the node runs at 0
+                                   # and `nice` says so in its log)
 """
 from __future__ import annotations
 
@@ -58,7 +61,7 @@ __all__ = ["GraphDescription", "GraphError", "GraphRunner", "NodeSpec", "main",
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _NODE_KEYS = {"name", "exe", "params_file", "params", "args", "clock_source", "ready",
-              "ready_timeout_s", "ends_graph", "stop_last", "env"}
+              "ready_timeout_s", "ends_graph", "stop_last", "env", "nice"}
 _GRAPH_KEYS = {"name", "env", "use_sim_time", "nodes", "stop_timeout_s", "description"}
 
 
@@ -107,8 +110,9 @@ class NodeSpec:
     ends_graph: bool = False
     stop_last: bool = False
     env: dict = field(default_factory=dict)
+    nice: int = 0
 
-    def argv(self, base_dir: Path, use_sim_time: bool) -> list:
+    def argv(self, base_dir: Path, use_sim_time: bool, priorities: bool = True) -> list:
         exe = self.exe
         found = shutil.which(exe) or (
             str(Path(sys.executable).parent / exe)
@@ -116,7 +120,15 @@ class NodeSpec:
         if found is None:
             raise GraphError(f"node {self.name!r}: executable {exe!r} not found "
                              "(run bash scripts/setup.sh?)")
-        argv = [found, *map(str, self.args), "--ros-args"]
+        if isinstance(self.nice, bool) or not isinstance(self.nice, int) or \
+                not -20 <= self.nice <= 19:
+            raise GraphError(f"node {self.name!r}: nice must be an integer in -20..19, got "
+                             f"{self.nice!r}")
+        # coreutils nice execs the node (same pid); without the privilege for a
+        # negative value it prints a warning and runs the node at the inherited priority
+        prefix = (["nice", "-n", str(self.nice)]
+                  if priorities and self.nice and shutil.which("nice") else [])
+        argv = [*prefix, found, *map(str, self.args), "--ros-args"]
         if self.params_file:
             argv += ["--params-file", str(resolve_path(self.params_file, base_dir))]
         params = dict(self.params)
@@ -234,10 +246,15 @@ class GraphRunner:
         Called with every prefixed output line (default: print).
     env : dict, optional
         Base environment (default ``os.environ``).
+    priorities : bool
+        Apply the nodes' ``nice`` values (default); False runs every node at
+        the runner's own priority.
     """
 
-    def __init__(self, graph: GraphDescription, log_dir=None, echo=print, env=None):
+    def __init__(self, graph: GraphDescription, log_dir=None, echo=print, env=None,
+                 priorities: bool = True):
         self.graph = graph
+        self.priorities = priorities
         stamp = time.strftime("%Y%m%d_%H%M%S")
         self.log_dir = Path(log_dir) if log_dir else Path("out") / "logs" / f"{graph.name}_{stamp}"
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -269,7 +286,8 @@ class GraphRunner:
                 env.update(self.graph.env)
                 env.update({str(k): str(v) for k, v in spec.env.items()})
                 env.setdefault("PYTHONUNBUFFERED", "1")
-                argv = spec.argv(self.graph.base_dir, self.graph.use_sim_time)
+                argv = spec.argv(self.graph.base_dir, self.graph.use_sim_time,
+                                 priorities=self.priorities)
                 self._say(f"start {spec.name}: {' '.join(argv)}")
                 child = _Child(spec, argv, env, self.log_dir, self.echo)
                 self.children.append(child)

@@ -44,6 +44,23 @@ def test_overrides_and_argv():
         NodeSpec(name="a", exe="no-such-exe-hasel").argv(Path("."), False)
 
 
+def test_nice_prefixes_argv_and_is_validated():
+    import shutil
+    spec = NodeSpec(name="a", exe="python3", nice=-5)
+    argv = spec.argv(Path("."), False)
+    if shutil.which("nice"):
+        assert argv[:3] == ["nice", "-n", "-5"] and argv[3].endswith("python3")
+    assert spec.argv(Path("."), False, priorities=False)[0].endswith("python3")
+    assert NodeSpec(name="a", exe="python3").argv(Path("."), False)[0].endswith("python3")
+    for bad in (30, -21, 1.5, True):
+        with pytest.raises(GraphError, match="nice"):
+            NodeSpec(name="a", exe="python3", nice=bad).argv(Path("."), False)
+    g = GraphDescription.load(REPO / "hasel_bringup" / "config" / "sim_graph.yaml")
+    nice = {n.name: n.nice for n in g.nodes}
+    # the real-time latency chain is scheduled before the recorder
+    assert max(nice["sim"], nice["estimator"], nice["controller"]) < nice["recorder"] <= 0
+
+
 def _graph(tmp_path, nodes):
     for nd in nodes:
         nd.setdefault("exe", sys.executable)

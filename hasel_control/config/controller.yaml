@@ -12,7 +12,7 @@ hasel_controller:
     n_subsystems: 4
     parameters_file: ""             # "" = HaselParameters.default(n)
     reading: ""                     # "" = default table reading
-    status_decimation: 1            # /hasel/controller/status every k-th command
+    status_decimation: 1            # /hasel/controller/status every k-th command (and on every mode change)
     frame_id: hasel_rig
     # Gains.node_rate() (docs/control.md). The paper's sec. 5 gains (fig. 7) are
     # K_b_tilde 10, K_Q_tilde 1000, r55 0.1, K_int [0.5, 11, 1.2, 0.5]; they do not

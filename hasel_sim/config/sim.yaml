@@ -15,6 +15,7 @@ hasel_sim:
     startup_wait_s: 10.0                # lock-step mode: longest wall-time wait for the startup conditions (command publisher, startup_subscribers, startup_ready_topics), then start anyway (logged), s
     startup_settle_s: 1.0               # lock-step mode: settle time after the startup conditions hold, s (0.3 lost the first commands in the bag once on a loaded CI run)
     duration_s: 0.0                     # stop and exit after this much sim time, s; 0 = run until stopped
+    max_catchup_ticks: 20               # paced modes: a late timer callback runs at most this many due ticks at once (more: skipped, counted, logged)
     status_rate_hz: 20.0                # OutputStatus rate (sim time), Hz; also on every change
     integrator: fast                    # plant integrator: fast (compiled) | dg (discrete gradient); extensions force dg
     refit_rtol: 0.01                    # integrator refit tolerance (FittedDiscreteGradient); 1e-2 ~halves the cost

@@ -70,6 +70,11 @@ SETPOINT_SERVICE = "/hasel/controller/set_tip_position"
 
 #: Reliable, keep-last 200 (0.4 s at 500 Hz): a CPU-starved recorder loses nothing.
 QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+#: The estimate subscription keeps only the newest estimate: a controller that fell
+#: behind acts on the latest state, not on a backlog of old ones (each of which would
+#: give a command that reacts to a stale sample). Reliable, so it matches the
+#: estimator's reliable publisher; the recorder has its own deep queue.
+ESTIMATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 GAIN_PARAMS = ("K_b_tilde", "K_tilde", "K_phi_tilde", "K_Q_tilde", "r55", "K_int",
                "integral_action")
@@ -89,7 +94,8 @@ PARAMETERS = {
                         "HaselParameters.default(n)", None, True),
     "reading": ("", "table reading for HaselParameters.from_table; empty = default", None,
                 True),
-    "status_decimation": (1, "publish the status every k-th command", (1, 10000), False),
+    "status_decimation": (1, "publish the status every k-th command (and on every mode "
+                          "change)", (1, 10000), False),
     "frame_id": ("hasel_rig", "frame_id of published headers", None, True),
     # gains: Gains.node_rate() (docs/control.md: the paper's sec. 5 gains do not converge
     # at the node's rate; they are K_b_tilde 10, K_Q_tilde 1000, K_int [0.5, 11, 1.2, 0.5])
@@ -202,11 +208,12 @@ class ControllerNode(Node):
         self._commands = 0
         self.rejected_estimates = 0
         self._last_out = None
+        self._last_mode = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.pub_cmd = self.create_publisher(VoltageCommand, COMMAND_TOPIC, QOS)
         self.pub_status = self.create_publisher(ControllerStatus, STATUS_TOPIC, QOS)
-        self.create_subscription(StateEstimate, ESTIMATE_TOPIC, self._on_estimate, QOS)
+        self.create_subscription(StateEstimate, ESTIMATE_TOPIC, self._on_estimate, ESTIMATE_QOS)
         self.create_timer(self.period_s, self._on_timer)
         #: the companion node that serves the setpoint (see the module docstring)
         self.setpoint_node = Node("hasel_controller_setpoint", context=self.context,
@@ -362,8 +369,11 @@ class ControllerNode(Node):
         cmd.voltage_v = float(voltage)
         self.pub_cmd.publish(cmd)
         self._commands += 1
-        if self._commands % int(self.p["status_decimation"]) == 0:
+        # every k-th command, and at once whenever the mode changes (a stale or invalid
+        # estimate is reported with the first command it causes)
+        if self._commands % int(self.p["status_decimation"]) == 0 or mode != self._last_mode:
             self._publish_status(cmd, mode, reason, out, age)
+        self._last_mode = mode
 
     def _publish_status(self, cmd, mode, reason, out, age) -> None:
         s = ControllerStatus()

@@ -21,6 +21,7 @@ Unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set, the node sets it to
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 
@@ -47,6 +48,7 @@ from ..safety import OutputGuard  # noqa: E402
 from .output_params import (GUARD_PARAMETERS, GUARD_PARAMS, declare_table,  # noqa: E402,F401
                             guard_config_from)
 
+from . import spin as spin_module  # noqa: E402
 from .spin import make_executor, spin  # noqa: E402
 from .rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC, ESTOP_SERVICE,  # noqa: E402,F401
                          MEASUREMENT_QOS, MEASUREMENT_TOPIC, RESET_SERVICE, STATUS_QOS,
@@ -350,6 +352,8 @@ def spin_safely(node: DriverNode, executor=None) -> int:
             executor = make_executor(node.context)
             executor.add_node(node)
             spin(executor, node.context)
+            reason = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}.get(
+                spin_module.stop_signal, reason)
         else:
             executor.add_node(node)
             executor.spin()

@@ -16,16 +16,31 @@ parameter services and on-set callbacks, raw subscriptions and subscription
 event callbacks. The EventsExecutor does **not** accept coroutine
 (``async``) callbacks, so no node uses them.
 
-:func:`spin` runs ``spin_once`` until the context is shut down. Measured
-here: ``EventsExecutor.spin()`` does not return on SIGINT or SIGTERM (it keeps
-running), while ``spin_once`` raises ``KeyboardInterrupt`` on SIGINT and
-``ExternalShutdownException`` on SIGTERM, exactly as ``rclpy.spin`` does with
-the wait-set executors; each node's ``main`` handles those two as before.
+:func:`spin` first moves every object alive after start-up (modules, the
+model, the node) out of the garbage collector's generations (``gc.freeze``),
+so the periodic full collections -- measured 30-45 ms in the sim, a stall of
+tens of sensor ticks -- scan only what was created since.
+
+It then runs ``spin_once`` until the context is shut down (measured here:
+``EventsExecutor.spin()`` does not return on SIGINT or SIGTERM).
+
+Shutdown: :func:`make_executor` installs one SIGINT/SIGTERM handler for
+both executors (the EventsExecutor replaces rclpy's own handlers with its
+own): it shuts the context down, so :func:`spin` returns within
+:data:`IDLE_CHECK_S` and ``rclpy.ok()`` is false from then on. A signal that
+lands while the executor converts a message for a callback made the
+EventsExecutor raise ``RuntimeError: Unable to convert call argument``
+(seen once at the end of a benchmark run, exit code 1); with the context shut
+down first, each node's ``main`` recognises any such exception as the
+requested stop and exits 0, as it did before with the wait-set executor.
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
+
+import signal
 
 from rclpy.executors import SingleThreadedExecutor
 
@@ -57,8 +72,10 @@ def make_executor(context, kind: str | None = None):
     """An executor of the chosen kind (:func:`executor_kind`) on ``context``.
 
     ``events`` falls back to the SingleThreadedExecutor (with a note on stderr)
-    when this rclpy has no ``rclpy.experimental.EventsExecutor``.
+    when this rclpy has no ``rclpy.experimental.EventsExecutor``. Called from
+    the main thread, it also installs the shutdown handler (module docstring).
     """
+    executor = None
     if executor_kind(kind) == "events":
         try:
             from rclpy.experimental import EventsExecutor
@@ -66,8 +83,31 @@ def make_executor(context, kind: str | None = None):
             print(f"{EXECUTOR_ENV}=events: no EventsExecutor in this rclpy ({exc}); "
                   "using the SingleThreadedExecutor", file=sys.stderr, flush=True)
         else:
-            return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
+            executor = EventsExecutor(context=context)
+    if executor is None:
+        executor = SingleThreadedExecutor(context=context)
+    install_shutdown_handler(context)
+    return executor
+
+
+#: the signal that asked this process to stop (None: none yet)
+stop_signal = None
+
+
+def install_shutdown_handler(context) -> bool:
+    """On SIGINT/SIGTERM shut ``context`` down (only from the main thread; returns
+    whether it was installed)."""
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return False
+
+    def handler(signum, _frame):
+        global stop_signal
+        stop_signal = signum
+        context.try_shutdown()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    return True
 
 
 def executor_name(executor) -> str:
@@ -76,13 +116,28 @@ def executor_name(executor) -> str:
     return {"EventsExecutor": "events", "SingleThreadedExecutor": "single"}.get(name, name)
 
 
+def freeze_startup_objects() -> None:
+    """Collect once, then exclude every surviving object from later collections."""
+    gc.collect()
+    gc.freeze()
+
+
 def spin(executor, context, stop=None) -> None:
     """Run ``executor`` until ``context`` is shut down (or ``stop``, a
     ``threading.Event``, is set).
 
-    Raises ``KeyboardInterrupt`` (SIGINT) or
-    ``rclpy.executors.ExternalShutdownException`` (SIGTERM, context shut down
-    elsewhere) like ``rclpy.spin``, and whatever a callback raises.
+    Returns when the context is shut down (the handler of
+    :func:`make_executor` does that on SIGINT/SIGTERM), also when that made
+    the executor or a callback fail (a publish on the invalidated context, a
+    half-converted message); raises ``KeyboardInterrupt`` /
+    ``ExternalShutdownException`` where rclpy's own handlers still act, and
+    whatever a callback raises while the context is valid.
     """
+    freeze_startup_objects()
     while context.ok() and not (stop is not None and stop.is_set()):
-        executor.spin_once(timeout_sec=IDLE_CHECK_S)
+        try:
+            executor.spin_once(timeout_sec=IDLE_CHECK_S)
+        except Exception:  # noqa: BLE001
+            if context.ok():
+                raise
+            return   # the requested stop raced a callback: a clean exit

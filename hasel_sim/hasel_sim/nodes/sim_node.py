@@ -14,7 +14,11 @@ Time (see ``docs/graph.md``):
 
 * ``real_time_factor: 1.0``, ``publish_clock: false`` -- real time, like the
   driver: a wall timer ticks at the sensor rate, stamps are the ROS clock and
-  the guard runs on the monotonic clock.
+  the guard runs on the monotonic clock. Sim time keeps up with wall time: a
+  timer callback that comes late runs every tick due since the last one (at
+  most ``max_catchup_ticks``; beyond that the schedule is moved on and the
+  lost ticks are counted as overruns and logged), instead of losing ticks
+  and running slower than real time.
 * ``real_time_factor: r > 0`` with ``publish_clock`` -- paced at r x real time;
   stamps are sim time, published on ``/clock``; other nodes use
   ``use_sim_time:=true``.
@@ -103,6 +107,9 @@ PARAMETERS = {
                          "conditions hold, for discovery to settle, s", (0.0, 60.0), True),
     "duration_s": (0.0, "stop and exit after this much sim time, s; 0 = run until stopped",
                    (0.0, 1e6), True),
+    "max_catchup_ticks": (20, "paced modes: a late timer callback runs at most this many "
+                          "due ticks at once; more are skipped (counted as overruns, logged)",
+                          (1, 100000), True),
     "status_rate_hz": (20.0, "OutputStatus rate (sim time), Hz; also on every change",
                        (0.1, 1000.0), True),
     # --- plant
@@ -236,7 +243,10 @@ class SimNode(Node):
         if self.pub_clock is not None:
             self._publish_clock(0.0)
         if not self.lockstep:
-            self.create_timer(self.period_s / self.rtf, self._on_timer)
+            self._timer_period_s = self.period_s / self.rtf
+            self._timer_t0 = None          # the schedule starts at the first callback
+            self._timer_ticks = 0          # ticks run (or skipped) on the wall schedule
+            self.create_timer(self._timer_period_s, self._on_timer)
 
     # ------------------------------------------------------------ time bases
     def guard_now(self) -> float:
@@ -392,12 +402,31 @@ class SimNode(Node):
             self._next_status_s = t + 1.0 / self.p["status_rate_hz"]
 
     def _on_timer(self) -> None:
-        if self.finished.is_set():
-            return
-        if self.p["duration_s"] and self.rig.time_s >= self.p["duration_s"] - 1e-9:
-            self.finished.set()   # main's spin loop returns: exit 0
-            return
-        self.tick()
+        # every tick due on the wall schedule t0 + k * period / rtf (a callback may come
+        # a little early: 5 % of a period counts as on time)
+        now = time.monotonic()
+        if self._timer_t0 is None:
+            self._timer_t0 = now - self._timer_period_s
+        due = int((now - self._timer_t0) / self._timer_period_s + 0.05)
+        behind = due - self._timer_ticks
+        limit = int(self.p["max_catchup_ticks"])
+        if behind > limit:
+            skipped = behind - limit
+            self._overruns += skipped
+            self._timer_ticks += skipped
+            self.get_logger().warning(
+                f"{skipped} tick(s) late by more than {limit} periods skipped at t = "
+                f"{self.rig.time_s:.3f} s sim (total {self._overruns}); sim time now lags "
+                "wall time", throttle_duration_sec=1.0)
+            behind = limit
+        for _ in range(max(1, behind)):
+            if self.finished.is_set():
+                return
+            if self.p["duration_s"] and self.rig.time_s >= self.p["duration_s"] - 1e-9:
+                self.finished.set()   # main's spin loop returns: exit 0
+                return
+            self.tick()
+            self._timer_ticks += 1
 
     def _publish_status(self) -> None:
         s = self.rig.guard.status()
@@ -536,6 +565,9 @@ def main(args=None) -> int:
         if node.rig.substep_retries:
             print(f"hasel_sim: {node.rig.substep_retries} period(s) needed smaller integrator "
                   "steps (implicit step did not converge at the full period)", flush=True)
+        if node._overruns:
+            print(f"hasel_sim: {node._overruns} tick(s) skipped (more than "
+                  f"max_catchup_ticks late)", flush=True)
         print(f"hasel_sim: exit at t = {node.rig.time_s:.3f} s sim after "
               f"{node._published} measurements and {node._status_published} "
               "output status messages", flush=True)

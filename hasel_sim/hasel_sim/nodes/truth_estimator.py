@@ -33,6 +33,11 @@ from hasel_interfaces.msg import StateEstimate
 TRUTH_TOPIC = "/hasel/sim/ground_truth"
 ESTIMATE_TOPIC = "/hasel/state_estimate"
 QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)  # see sim_node
+#: The truth subscription keeps only the newest sample: a relay that fell behind (CPU)
+#: passes on the current state instead of a backlog of old ones, which the controller
+#: would turn into commands reacting to stale samples. (The EKF node, which must see
+#: every measurement, keeps a deep queue.)
+TRUTH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 #: ``status`` of the sim's ground truth (hasel_sim.nodes.sim_node) and of the relayed estimate
 TRUTH_STATUS = "ground_truth"
@@ -73,7 +78,8 @@ class TruthEstimator(Node):
     def __init__(self, **kwargs):
         super().__init__("truth_estimator", **kwargs)
         self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, QOS)
-        self.create_subscription(StateEstimate, TRUTH_TOPIC, self._on_truth, QOS, raw=True)
+        self.create_subscription(StateEstimate, TRUTH_TOPIC, self._on_truth, TRUTH_QOS,
+                                 raw=True)
         self.count = 0
         self.slow = 0
         self.get_logger().info(f"STAND-IN estimator: {TRUTH_TOPIC} -> {ESTIMATE_TOPIC} "
