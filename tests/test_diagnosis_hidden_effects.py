@@ -38,8 +38,8 @@ def _diagnose(tmp_path, kind, seed, duration_s=40.0):
 
 #: (kind, seed, record length). The signal-chain seeds are the first random draws of
 #: benchmarks/discovery_rate.py (master seed 2024, 45 s records); these kinds were
-#: named in 2 of 2 draws there. Leakage and tip load are not here: they were found in
-#: 0 of 2 draws (open in issue 9), and friction in 1 of 2.
+#: named in 2 of 2 draws there. Leakage, tip load and friction have their own random
+#: draws in tests/test_hidden_effects_found.py.
 CASES = [("retention", 99152950, 40.0), ("creep", 11, 40.0),
          ("amplifier_bandwidth", 152720248, 45.0), ("slew_limit", 84530898, 45.0),
          ("sensor_latency", 194158091, 45.0)]
