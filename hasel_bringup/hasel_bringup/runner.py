@@ -39,6 +39,8 @@ Description format (see ``hasel_bringup/config/sim_graph.yaml``)::
         nice: 0                    # scheduling priority (-20..19, lower = sooner; below 0
                                    # needs CAP_SYS_NICE: without it the node runs at 0
                                    # and `nice` says so in its log)
+        cpus: "0"                  # CPU affinity (taskset list, e.g. "0" or "0-1"); ignored
+                                   # where taskset is missing or a CPU does not exist
 """
 from __future__ import annotations
 
@@ -61,8 +63,18 @@ __all__ = ["GraphDescription", "GraphError", "GraphRunner", "NodeSpec", "main",
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _NODE_KEYS = {"name", "exe", "params_file", "params", "args", "clock_source", "ready",
-              "ready_timeout_s", "ends_graph", "stop_last", "env", "nice"}
+              "ready_timeout_s", "ends_graph", "stop_last", "env", "nice", "cpus"}
 _GRAPH_KEYS = {"name", "env", "use_sim_time", "nodes", "stop_timeout_s", "description"}
+
+
+def _cpus_exist(cpus: str) -> bool:
+    """Whether every CPU of a taskset list is one this process may run on."""
+    allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+    want = set()
+    for part in cpus.split(","):
+        lo, _, hi = part.partition("-")
+        want.update(range(int(lo), int(hi or lo) + 1))
+    return bool(allowed) and want <= allowed
 
 
 class GraphError(RuntimeError):
@@ -111,6 +123,7 @@ class NodeSpec:
     stop_last: bool = False
     env: dict = field(default_factory=dict)
     nice: int = 0
+    cpus: str = ""
 
     def argv(self, base_dir: Path, use_sim_time: bool, priorities: bool = True) -> list:
         exe = self.exe
@@ -128,6 +141,12 @@ class NodeSpec:
         # negative value it prints a warning and runs the node at the inherited priority
         prefix = (["nice", "-n", str(self.nice)]
                   if priorities and self.nice and shutil.which("nice") else [])
+        cpus = str(self.cpus).strip()
+        if cpus and not re.fullmatch(r"\d+(-\d+)?(,\d+(-\d+)?)*", cpus):
+            raise GraphError(f"node {self.name!r}: cpus must be a CPU list like '0' or "
+                             f"'0-1,3', got {self.cpus!r}")
+        if priorities and cpus and shutil.which("taskset") and _cpus_exist(cpus):
+            prefix += ["taskset", "-c", cpus]
         argv = [*prefix, found, *map(str, self.args), "--ros-args"]
         if self.params_file:
             argv += ["--params-file", str(resolve_path(self.params_file, base_dir))]

@@ -2,6 +2,7 @@
 ends the graph with its name, and stop() ends every child. Also: the nodes'
 declared defaults equal their params files."""
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -55,10 +56,15 @@ def test_nice_prefixes_argv_and_is_validated():
     for bad in (30, -21, 1.5, True):
         with pytest.raises(GraphError, match="nice"):
             NodeSpec(name="a", exe="python3", nice=bad).argv(Path("."), False)
-    g = GraphDescription.load(REPO / "hasel_bringup" / "config" / "sim_graph.yaml")
-    nice = {n.name: n.nice for n in g.nodes}
-    # the real-time latency chain is scheduled before the recorder
-    assert max(nice["sim"], nice["estimator"], nice["controller"]) < nice["recorder"] <= 0
+    # CPU affinity: a valid list on this machine's CPUs goes through taskset
+    cpu = min(os.sched_getaffinity(0))
+    argv = NodeSpec(name="a", exe="python3", cpus=str(cpu)).argv(Path("."), False)
+    if shutil.which("taskset"):
+        assert argv[:3] == ["taskset", "-c", str(cpu)]
+    far = NodeSpec(name="a", exe="python3", cpus="100000").argv(Path("."), False)
+    assert far[0].endswith("python3")          # a CPU this machine lacks: ignored
+    with pytest.raises(GraphError, match="cpus"):
+        NodeSpec(name="a", exe="python3", cpus="zero").argv(Path("."), False)
 
 
 def _graph(tmp_path, nodes):

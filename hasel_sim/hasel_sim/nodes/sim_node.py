@@ -209,6 +209,15 @@ class SimNode(Node):
         self.finished = threading.Event()
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        self._meas_msg = RigMeasurement()
+        self._meas_msg.header.frame_id = self.p["frame_id"]
+        g = self._truth_msg = StateEstimate()
+        g.header.frame_id = self.p["frame_id"]
+        g.n = self.n
+        g.std_dev = [0.0] * (5 * self.n)
+        g.tip_std_m = 0.0
+        g.diverged = False
+        g.status = "ground_truth"
         self.pub_meas = self.create_publisher(RigMeasurement, MEASUREMENT_TOPIC, MEASUREMENT_QOS)
         self.pub_truth = self.create_publisher(StateEstimate, TRUTH_TOPIC, MEASUREMENT_QOS)
         self.pub_status = self.create_publisher(OutputStatus, STATUS_TOPIC, STATUS_QOS)
@@ -367,8 +376,14 @@ class SimNode(Node):
             self._apply_due_disturbances()
         r = self.rig.tick(self.guard_now()) if advance else self.rig.sample()
         t = r.time_s
-        m = RigMeasurement()
-        self._stamp_now(m.header, t)
+        # One message object per topic, refilled every tick (publish serialises at
+        # once): saves building two messages and their headers 1000 times a second.
+        m, g = self._meas_msg, self._truth_msg
+        if self.sim_stamps:
+            _stamp(m.header.stamp, t)
+        else:
+            ns = self.get_clock().now().nanoseconds
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         m.tip_m = float(r.reading.tip_m)
         m.tip_valid = r.reading.tip_valid
         m.voltage_v = float(r.reading.voltage_v)
@@ -376,10 +391,8 @@ class SimNode(Node):
         m.current_valid = r.reading.current_valid
         self.pub_meas.publish(m)
 
-        g = StateEstimate()
-        g.header = m.header
-        g.measurement_stamp = m.header.stamp
-        g.n = self.n
+        g.header.stamp.sec = g.measurement_stamp.sec = m.header.stamp.sec
+        g.header.stamp.nanosec = g.measurement_stamp.nanosec = m.header.stamp.nanosec
         x = r.state
         g.theta_rad = x[self.sl["theta"]].tolist()
         g.l_p_m = x[self.sl["l_p"]].tolist()
@@ -388,10 +401,6 @@ class SimNode(Node):
         g.q_c = x[self.sl["Q"]].tolist()
         g.tip_m = float(r.tip_m)
         g.voltage_v = float(r.applied_voltage_v)
-        g.std_dev = [0.0] * (5 * self.n)
-        g.tip_std_m = 0.0
-        g.diverged = False
-        g.status = "ground_truth"
         self.pub_truth.publish(g)
         self._published += 1
         if self.pub_clock is not None:
