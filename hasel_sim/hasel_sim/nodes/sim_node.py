@@ -251,6 +251,11 @@ class SimNode(Node):
             f"{'ARMED' if self.rig.guard.armed else 'DISARMED'}")
         if self.pub_clock is not None:
             self._publish_clock(0.0)
+        if self.rig.integrator == "fast":
+            # load the compiled kernels now, not in the first tick (measured 345 ms: a
+            # third of a second of ticks lost at the start of a real-time run)
+            from hasel_model.fast import warm_up
+            warm_up()
         if not self.lockstep:
             self._timer_period_s = self.period_s / self.rtf
             self._timer_t0 = None          # the schedule starts at the first callback
