@@ -219,6 +219,7 @@ class Plant:
                 raise InputError("Plant(method='fast') supports the base model only; use 'dg' "
                                  f"for extensions {[e.name for e in model.extensions]}")
             self._fast = FastSimulator(model.params, elements_of(model))
+            self._fast_cache = None
             self._integ = None
         else:
             self._integ = FittedDiscreteGradient(model, self.max_step_s)
@@ -228,15 +229,50 @@ class Plant:
     def state(self) -> np.ndarray:
         """The full state [theta, l_p, p, phi, Q, ...] (a copy for method='fast')."""
         if self.method == "fast":
-            return self._fast.to_full(self.model, self._xf, self.voltage_v)
+            return self._fast_outputs()[0].copy()
         return self._state
 
     @state.setter
     def state(self, x) -> None:
         if self.method == "fast":
             self._xf = self._fast.from_full(self.model, self.model.layout.check(x))
+            self._fast_cache = None
         else:
             self._state = x
+
+    def _fast_outputs(self):
+        """(full state, current) of the fast state, computed once per state: a 1 kHz
+        plant reads both every tick, and each needs the kernel's derivative."""
+        if self._fast_cache is None:
+            fs = self._fast
+            _, aux = fs.derivative(self._xf, self.voltage_v)
+            x = self._xf
+            Q = self.model.geometry.capacitance(x[0], aux[3]) * aux[1]
+            full = self.model.layout.join({"theta": x[0], "l_p": aux[3], "p": x[1],
+                                           "phi": x[2], "Q": Q})
+            current = float(np.sum(aux[2] * aux[0] / fs.B[7]))
+            self._fast_cache = (full, current)
+        return self._fast_cache
+
+    def snapshot(self):
+        """An opaque copy of the plant (state, time, voltage) for :meth:`restore`;
+        cheaper than ``state`` for the fast path, which would rebuild the full state."""
+        if self.method == "fast":
+            return ("fast", self._xf.copy(), self.time_s, self.voltage_v)
+        return ("dg", self._state.copy(), self.time_s, self.voltage_v)
+
+    def restore(self, snap) -> None:
+        """Back to a :meth:`snapshot` of this plant."""
+        kind, x, t, v = snap
+        if kind != self.method:
+            raise InputError(f"a {kind!r} snapshot cannot restore a {self.method!r} plant")
+        if kind == "fast":
+            self._xf = x.copy()
+            self._fast_cache = None
+        else:
+            self._state = x.copy()
+            self._integ.reset_history()    # its extrapolation history is of later steps
+        self.time_s, self.voltage_v = t, v
 
     def reset(self, x0=None) -> None:
         """Back to rest (or to x0) at t = 0."""
@@ -256,6 +292,7 @@ class Plant:
             return
         if self.method == "fast":
             self._xf = self._fast.advance(self._xf, u + float(d_a), dur, d_u=float(d_u))
+            self._fast_cache = None
             self.time_s += dur
             self.voltage_v = u + float(d_a)
             return
@@ -279,5 +316,5 @@ class Plant:
     def current_a(self) -> float:
         """The model's output y (the paper's i_e, power-conjugate to U), A."""
         if self.method == "fast":
-            return self._fast.current_a(self._xf, self.voltage_v)
+            return self._fast_outputs()[1]
         return self.model.output(self.state)

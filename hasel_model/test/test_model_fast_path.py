@@ -115,3 +115,29 @@ def test_bad_inputs_raise_clear_errors(model4):
         FastSimulator(model4.params, {"hysteresis.k": 1.0})
     with pytest.raises(InputError, match="rtol"):
         FastSimulator(model4.params, rtol=float("nan"))
+
+
+@pytest.mark.parametrize("method", ["fast", "dg"])
+def test_plant_snapshot_restore_replays_the_same_period(model4, method):
+    """What the sim's retry of a failed period relies on: restore() puts the plant back
+    exactly, and the cached full state and current follow every change of the state."""
+    plant = Plant(model4, method=method)
+    plant.advance(6000.0, 0.02)
+    snap = plant.snapshot()
+    x_snap, i_snap = plant.state.copy(), plant.current_a
+    plant.advance(7000.0, 0.01)
+    x_a, i_a = plant.state.copy(), plant.current_a
+    assert np.max(np.abs(x_a - x_snap)) > 0 and i_a != i_snap
+    plant.restore(snap)
+    np.testing.assert_array_equal(plant.state, x_snap)
+    assert plant.current_a == i_snap and plant.time_s == pytest.approx(0.02)
+    if method == "fast":
+        # the same period again, up to the tolerance (the step-size memory differs; the
+        # DG's refitted blocks differ more, by up to its 1 ms-step error)
+        plant.advance(7000.0, 0.01)
+        th = model4.layout.slices["theta"]
+        np.testing.assert_allclose(plant.state[th], x_a[th], rtol=0, atol=1e-7)
+        assert abs(plant.current_a - i_a) <= 1e-6 * abs(i_a)
+    other = Plant(model4, method="dg" if method == "fast" else "fast")
+    with pytest.raises(InputError, match="snapshot"):
+        other.restore(snap)

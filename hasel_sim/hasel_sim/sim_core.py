@@ -121,8 +121,7 @@ class SimRig:
             except ConvergenceError:
                 if chunks >= 64:
                     raise
-                self.plant.state = self._state_before
-                self.plant.time_s = self._time_before
+                self.plant.restore(self._before)
                 chunks *= 2
                 self.substep_retries += 1
 
@@ -143,8 +142,7 @@ class SimRig:
         wall clock in real-time mode, like the driver); default: sim time.
         """
         u = self.guard.update(self.time_s if guard_time_s is None else guard_time_s)
-        self._state_before = self.plant.state.copy()
-        self._time_before = self.plant.time_s
+        self._before = self.plant.snapshot()
         self.output_v = u
         self._advance(u)
         self.ticks += 1
