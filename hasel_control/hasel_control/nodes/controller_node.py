@@ -48,12 +48,12 @@ import threading
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from hasel_driver.nodes.output_params import descriptor
 from hasel_driver.nodes.spin import executor_name, make_executor, spin
 from hasel_interfaces.msg import ControllerStatus, StateEstimate, VoltageCommand
 from hasel_interfaces.srv import SetTipPosition
@@ -114,26 +114,6 @@ PARAMETERS = {
 }
 
 
-def _descriptor(name, default, description, rng, read_only):
-    d = ParameterDescriptor(name=name, description=description, read_only=read_only)
-    if isinstance(default, list):
-        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-    elif isinstance(default, bool):
-        d.type = ParameterType.PARAMETER_BOOL
-    elif isinstance(default, int):
-        d.type = ParameterType.PARAMETER_INTEGER
-        if rng:
-            d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-    elif isinstance(default, float):
-        d.type = ParameterType.PARAMETER_DOUBLE
-        if rng:
-            d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
-                                                         to_value=float(rng[1]), step=0.0)]
-    else:
-        d.type = ParameterType.PARAMETER_STRING
-    return d
-
-
 def gains_from(values: dict) -> Gains:
     """Gains from parameter values (raises hasel_control.GainError when invalid)."""
     kw = {k: values[k] for k in GAIN_PARAMS}
@@ -180,7 +160,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("hasel_controller", **kwargs)
         for name, (default, desc, rng, ro) in PARAMETERS.items():
-            self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
+            self.declare_parameter(name, default, descriptor(name, default, desc, rng, ro))
         self.p = {name: self.get_parameter(name).value for name in PARAMETERS}
         if self.p["trigger"] not in ("estimate", "timer"):
             raise ValueError(f"trigger must be 'estimate' or 'timer', got {self.p['trigger']!r}")

@@ -8,7 +8,8 @@ declares a parameter table with typed, ranged descriptors (used by both nodes
 and re-exported by ``hasel_sim.nodes.ros_params``).
 
 A table maps ``name -> (default, description, (min, max) or None, read_only)``.
-A default of ``list`` declares a string array (empty unless overridden).
+A default of ``list`` declares a string array (empty unless overridden); a
+non-empty list of floats declares a double array.
 """
 from __future__ import annotations
 
@@ -52,9 +53,13 @@ def guard_config_from(values: dict) -> GuardConfig:
 
 
 def descriptor(name, default, description, rng, read_only) -> ParameterDescriptor:
-    """A typed ParameterDescriptor with the range ``rng`` (ints and floats)."""
+    """A typed ParameterDescriptor with the range ``rng`` (ints and floats); the node
+    parameters of the driver, the sim and the controller all use it."""
     d = ParameterDescriptor(name=name, description=description, read_only=read_only)
-    if default is list or isinstance(default, list):
+    if isinstance(default, list) and default and all(
+            isinstance(v, float) for v in default):
+        d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+    elif default is list or isinstance(default, list):
         d.type = ParameterType.PARAMETER_STRING_ARRAY
     elif isinstance(default, bool):
         d.type = ParameterType.PARAMETER_BOOL
@@ -77,7 +82,7 @@ def declare_table(node, table: dict) -> dict:
     values = {}
     for name, (default, desc, rng, ro) in table.items():
         d = descriptor(name, default, desc, rng, ro)
-        if default is list or isinstance(default, list):
+        if d.type == ParameterType.PARAMETER_STRING_ARRAY:
             value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, d).value
             values[name] = list(value) if value is not None else []
         else:
