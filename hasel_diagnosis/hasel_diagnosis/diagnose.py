@@ -109,9 +109,10 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     decision = rank(base, results, white_before, noise_floor_pct=floor)
     # A candidate fitted from the nominal start may have found a better minimum of the
     # base parameters, not a better model: refit the baseline from each plausible
-    # candidate's base parameters, and rank against the better baseline.
+    # candidate's base parameters, and rank against the better baseline (not when the
+    # baseline is pinned: refit_baseline=False).
     refits, tried = [], set()
-    for _ in range(2):
+    for _ in range(2 if refit_baseline else 0):
         # the two best plausible ones: the decision is about the best and its runner-up
         todo = [nme for nme in decision["plausible"][:2] if nme not in tried]
         improved = False
