@@ -11,6 +11,12 @@ without those draws is printed too. Also times a full diagnosis of 60 s at 1 kHz
 the baseline fit alone measured in the same run.
 
     .venv/bin/python benchmarks/discovery_rate.py [--draws 2] [--nulls 4] [--duration 45]
+                                                  [--base-spread 0.15]
+
+``--base-spread s`` also draws the truth's base parameters (K_b, b, L, gamma1,
+gamma2) per record, each a factor uniform in [1 - s, 1 + s] of the defaults, so
+that the truth's actuator is not the diagnosis's nominal start (default 0: the
+defaults, as the hidden-effect tests use).
 
 Ends with ``recovery_rate: X`` and ``false_discovery_rate: Y``.
 """
@@ -27,6 +33,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from hidden_effects import EFFECTS, generate  # noqa: E402
 
 from hasel_diagnosis.data import Record  # noqa: E402
+from hasel_model import HaselParameters  # noqa: E402
+
+BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
+P0 = HaselParameters.default(n=4)
 from hasel_diagnosis.diagnose import run  # noqa: E402
 
 
@@ -37,6 +47,8 @@ def main():
     ap.add_argument("--duration", type=float, default=45.0)
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--kinds", nargs="*", default=list(EFFECTS))
+    ap.add_argument("--base-spread", type=float, default=0.0,
+                    help="relative spread of the truth's base parameters (default 0)")
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     # -- performance: 60 s at 1 kHz
@@ -55,7 +67,12 @@ def main():
     cases = [(k, i) for k in a.kinds for i in range(a.draws)] + [(None, i) for i in range(a.nulls)]
     for kind, i in cases:
         seed = int(rng.integers(1 << 30))
-        d = generate(kind, seed=seed, duration_s=a.duration)
+        P, base_note = None, ""
+        if a.base_spread > 0:
+            f = {k: float(rng.uniform(1 - a.base_spread, 1 + a.base_spread)) for k in BASE_FREE}
+            P = P0.replace(**{k: float(P0.values[k][0]) * v for k, v in f.items()})
+            base_note = " base x" + "/".join(f"{v:.2f}" for v in f.values())
+        d = generate(kind, seed=seed, duration_s=a.duration, P=P)
         rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
         t0 = time.perf_counter()
         s = run(rec, workers=2)["summary"]
@@ -76,9 +93,11 @@ def main():
         eff = ", ".join(f"{k}={v:.3g}" for k, v in d["effect"].items())
         if d["trapped_fraction"] > 0:
             eff += f"; truth trapped {100 * d['trapped_fraction']:.0f} % of the time"
-        print(f"{str(kind):20s} seed {seed:10d} [{eff}] -> {str(cause):20s} {outcome:8s} "
+        print(f"{str(kind):20s} seed {seed:10d} [{eff}]{base_note} -> {str(cause):20s} {outcome:8s} "
               f"gain {s['gain_pct_points']:6.2f} pp  white {s['residual_white_before']!s:5s}"
               f"->{s['residual_white_after']!s:5s} ({dt:.0f} s)", flush=True)
+    if a.base_spread > 0:
+        print(f"truth base parameters drawn within +-{100 * a.base_spread:.0f} % of the defaults")
     print("per kind:", {k: f"{v.count('correct')}/{len(v)}" for k, v in per_kind.items()})
     print(f"named correctly {counts['correct']}, named wrongly {counts['wrong']}, missed "
           f"{counts['missed']} (of {counts['effects']} effects); false discoveries "

@@ -141,3 +141,14 @@ def test_plant_snapshot_restore_replays_the_same_period(model4, method):
     other = Plant(model4, method="dg" if method == "fast" else "fast")
     with pytest.raises(InputError, match="snapshot"):
         other.restore(snap)
+
+
+def test_a_run_that_cannot_progress_stops_with_a_clear_error(model4, monkeypatch):
+    """The step budget: a run that would crawl (Newton failing at every step size, seen
+    after a replay broke off in a diagnosis fit) raises instead of hanging. Here the
+    budget is shrunk so that an ordinary run exhausts it."""
+    from hasel_model import ConvergenceError
+    monkeypatch.setattr(FastSimulator, "attempt_budget", staticmethod(lambda n_out, n_knots: (20, 5)))
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(ConvergenceError, match="no progress within 20 step attempts"):
+        FastSimulator(model4.params).simulate(t, 8000.0)

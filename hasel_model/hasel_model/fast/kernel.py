@@ -74,6 +74,8 @@ _KNEE_V = float(np.arcsin(ASIN_KNEE))
 _KNEE_S = float(1.0 / np.sqrt(1.0 - ASIN_KNEE ** 2))
 # TR-BDF2 coefficients
 _GAMMA = 2.0 - math.sqrt(2.0)
+# a replayed step whose error estimate exceeds this many tolerances ends the replay
+_REPLAY_BREAK = 1e3
 _D = 0.5 * _GAMMA
 _W = math.sqrt(2.0) / 4.0
 _E1 = (4.0 * _W - 1.0) / 3.0
@@ -581,7 +583,8 @@ def _newton(z, psi, hd, U, du, B, E, g_tip, CT, LPT, DLT, LU, piv, atol, rtol, f
 
 @njit(cache=True)
 def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol, scale, h_init,
-              h_max, restart_v, rejac_v, steps_in, steps_out, X_out, stats):
+              h_max, restart_v, rejac_v, max_attempts, max_failures, steps_in, steps_out,
+              X_out, stats):
     """Integrate from ``x0`` at ``t_out[0]``; states at every ``t_out`` into X_out (N, 5, n).
 
     Parameters
@@ -606,6 +609,11 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         size proposed before the step was shortened to land on the breakpoint.
     rejac_v : float
         A breakpoint whose voltage jump exceeds this (V) refreshes the Jacobian.
+    max_attempts, max_failures : int
+        Budgets of step attempts (accepted, rejected and failed) and of Newton
+        failures. Spent, the run stops (returns False) instead of crawling: at a
+        kink of the model's right-hand side Newton can fail at every step size
+        above 1e-14 s (seen after a replay broke off in a diagnosis fit).
     steps_in : (M,) array
         If M > 0, replay these step end times (from ``steps_out`` of an earlier
         run) without error control: a smooth function of the parameters near
@@ -621,7 +629,8 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     Returns
     -------
     ok : bool
-        False if the step size fell below 1e-14 s (X_out is then incomplete).
+        False if the step size fell below 1e-14 s or the attempts ran out
+        (``stats[3]`` < 0 then; X_out is incomplete).
     """
     n = x0.shape[1]
     N = t_out.shape[0]
@@ -688,8 +697,11 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             h_free = hh
             if t + hh >= t_stop - 1e-12 * max(1.0, abs(t_stop)):
                 hh = t_stop - t
-        if hh < 1e-14:
+        if hh < 1e-14 or n_acc + n_rej + n_fail >= max_attempts or n_fail >= max_failures:
             stats[0] = h
+            stats[1] = n_acc
+            stats[2] = n_rej
+            stats[3] = n_fail if hh < 1e-14 else -1.0 - n_fail
             stats[6] = t
             return False
         # inputs of the stages: exact means of the held signals over
@@ -743,16 +755,17 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
         for q in range(S):
             for i in range(n):
                 k3[q, i] = (xn[q, i] - psi[q, i]) / (_D * hh)
-        if replay:                         # no error control: skip the estimate
-            en = 0.0
-            fac = 1.0
-        else:
-            for q in range(S):
-                for i in range(n):
-                    err[q, i] = hh * (_E1 * k1[q, i] + _E2 * k2[q, i] + _E3 * k3[q, i])
-            _solve(LU, piv, err, GR)
-            en = _wnorm(err, xn, atol, rtol)
-            fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
+        for q in range(S):
+            for i in range(n):
+                err[q, i] = hh * (_E1 * k1[q, i] + _E2 * k2[q, i] + _E3 * k3[q, i])
+        _solve(LU, piv, err, GR)
+        en = _wnorm(err, xn, atol, rtol)
+        fac = 0.9 * (1.0 / max(en, 1e-10)) ** (1.0 / 3.0)
+        if replay and en > _REPLAY_BREAK:
+            # the replayed step is far outside the tolerance (the parameters moved too
+            # far from the run that chose the steps): accepting it without error
+            # control can carry the state where Newton fails at every step size
+            replay = False
         if en > 1.0 and not replay:
             n_rej += 1
             h = hh * max(0.2, fac)

@@ -216,6 +216,14 @@ class FastSimulator:
         self.atol = self.rtol * self.scale
         self._h_next = 0.0
 
+    @staticmethod
+    def attempt_budget(n_out: int, n_knots: int) -> tuple:
+        """(step attempts, Newton failures) a run may take before it stops with
+        ConvergenceError: ~30x the attempts a 1 kHz record needs (1.3-2.2 per knot),
+        and one failure per output and knot, each plus a floor (a normal run of
+        60 s fails Newton 0-2 times)."""
+        return int(50 * (n_out + n_knots) + 200_000), int(n_out + n_knots + 2_000)
+
     # ------------------------------------------------------------------ states
     def rest(self) -> np.ndarray:
         """(5, n) state at rest: straight, still, uncharged (l_p = f(0) = L_p)."""
@@ -303,11 +311,17 @@ class FastSimulator:
         steps_out = np.empty(max(4 * t.size, steps_in.size + 1000, 10000))
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, self.restart_v, self.rejac_v, steps_in, steps_out,
+                              self.h_max_s, self.restart_v, self.rejac_v,
+                              *self.attempt_budget(t.size, tu.size), steps_in, steps_out,
                               X, stats)
         if not ok:
-            raise ConvergenceError(f"fast integrator: step size underflow at t = {stats[6]:.6g} s "
-                                   f"(state {X[max(0, int(np.searchsorted(t, stats[6])) - 1)].tolist()})")
+            what = ("step size underflow" if stats[3] >= 0 else
+                    f"no progress within {int(stats[1] + stats[2] - stats[3] - 1)} step attempts, "
+                    f"{int(-stats[3] - 1)} of them Newton failures (a kink of the model's "
+                    "right-hand side?)")
+            k_ok = max(0, int(np.searchsorted(t, stats[6])) - 1)     # last sample written
+            raise ConvergenceError(f"fast integrator: {what} at t = {stats[6]:.6g} s "
+                                   f"(state at t = {t[k_ok]:.6g} s: {X[k_ok].tolist()})")
         theta = X[:, 0, :]
         tips = np.sum(self.B[15] * np.sin(np.cumsum(theta, axis=1)), axis=1)
         n_out = int(stats[7])
@@ -371,7 +385,8 @@ class FastSimulator:
         stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0], dtype=float)
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
-                              self.h_max_s, self.restart_v, self.rejac_v, np.zeros(0),
+                              self.h_max_s, self.restart_v, self.rejac_v,
+                              *self.attempt_budget(2, 1), np.zeros(0),
                               np.zeros(0), X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
