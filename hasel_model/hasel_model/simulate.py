@@ -244,14 +244,8 @@ class Plant:
         """(full state, current) of the fast state, computed once per state: a 1 kHz
         plant reads both every tick, and each needs the kernel's derivative."""
         if self._fast_cache is None:
-            fs = self._fast
-            _, aux = fs.derivative(self._xf, self.voltage_v)
-            x = self._xf
-            Q = self.model.geometry.capacitance(x[0], aux[3]) * aux[1]
-            full = self.model.layout.join({"theta": x[0], "l_p": aux[3], "p": x[1],
-                                           "phi": x[2], "Q": Q})
-            current = float(np.sum(aux[2] * aux[0] / fs.B[7]))
-            self._fast_cache = (full, current)
+            self._fast_cache = self._fast.full_state_and_current(self.model, self._xf,
+                                                                 self.voltage_v)
         return self._fast_cache
 
     def snapshot(self):

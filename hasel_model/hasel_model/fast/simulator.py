@@ -246,11 +246,17 @@ class FastSimulator:
 
     def to_full(self, model, x, voltage_v: float) -> np.ndarray:
         """The full HaselModel state [theta, l_p, p, phi, Q] of a fast-path state (base model)."""
+        return self.full_state_and_current(model, x, voltage_v)[0]
+
+    def full_state_and_current(self, model, x, voltage_v: float) -> tuple:
+        """(:meth:`to_full`, :meth:`current_a`) from one evaluation of the kernel's
+        derivative (a plant stepped at 1 kHz reads both every tick)."""
         x = self.check_state(x)
         _, aux = self.derivative(x, voltage_v)
         lp = aux[3]
         Q = model.geometry.capacitance(x[0], lp) * aux[1]
-        return model.layout.join({"theta": x[0], "l_p": lp, "p": x[1], "phi": x[2], "Q": Q})
+        full = model.layout.join({"theta": x[0], "l_p": lp, "p": x[1], "phi": x[2], "Q": Q})
+        return full, self._current(aux)
 
     def check_state(self, x) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -282,7 +288,10 @@ class FastSimulator:
 
     def current_a(self, x, voltage_v: float) -> float:
         """The PH output y = sum_i ga_i V_node,i / R_i (power-conjugate to U), A."""
-        _, aux = self.derivative(x, voltage_v)
+        return self._current(self.derivative(x, voltage_v)[1])
+
+    def _current(self, aux) -> float:
+        """y = sum_i ga_i V_node,i / R_i from the derivative's aux rows."""
         return float(np.sum(aux[2] * aux[0] / self.B[7]))
 
     def charge_c(self, x, voltage_v: float) -> np.ndarray:
