@@ -622,15 +622,17 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     steps_out : (C,) array
         Receives the end times of the accepted steps (as many as fit; their
         count is ``stats[7]``, -1 if they did not fit).
-    stats : (8,) float array
+    stats : (9,) float array
         Out: [next step size, accepted, rejected, Newton failures, Jacobians,
-        right-hand sides, time reached]. ``stats[0] > 0`` on entry is used as the first step.
+        right-hand sides, time reached, steps stored (above), why it stopped early
+        (1 step size underflow, 2 a budget spent)]. ``stats[0] > 0`` on entry is used
+        as the first step.
 
     Returns
     -------
     ok : bool
         False if the step size fell below 1e-14 s or the attempts ran out
-        (``stats[3]`` < 0 then; X_out is incomplete).
+        (``stats[8]`` says which; X_out is incomplete).
     """
     n = x0.shape[1]
     N = t_out.shape[0]
@@ -701,8 +703,9 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
             stats[0] = h
             stats[1] = n_acc
             stats[2] = n_rej
-            stats[3] = n_fail if hh < 1e-14 else -1.0 - n_fail
+            stats[3] = n_fail
             stats[6] = t
+            stats[8] = 1.0 if hh < 1e-14 else 2.0
             return False
         # inputs of the stages: exact means of the held signals over
         # [t, t + gamma h] (trapezoid) and [t + gamma h, t + h] (BDF2)

@@ -130,6 +130,14 @@ def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
     return tu, u, du, jumps
 
 
+def _stopped_early(stats) -> str:
+    """Why kernel.integrate returned False, from its stats."""
+    if stats[8] == 1.0:
+        return "step size underflow"
+    return (f"no progress within {int(stats[1] + stats[2] + stats[3])} step attempts, "
+            f"{int(stats[3])} of them Newton failures (a kink of the model's right-hand side?)")
+
+
 def elements_of(model) -> dict:
     """``{"element.param": value}`` of a HaselModel's extensions, for the fast kernel.
 
@@ -315,7 +323,7 @@ class FastSimulator:
         x = self.rest() if x0 is None else self.check_state(x0)
         tu, u, du, brk = _knots(float(t[0]), float(t[-1]), voltage, d_u, d_a, self.jump_v)
         X = np.empty((t.size, 5, self.n))
-        stats = np.zeros(8)
+        stats = np.zeros(9)
         steps_in = np.zeros(0) if steps is None else np.ascontiguousarray(steps, dtype=float)
         steps_out = np.empty(max(4 * t.size, steps_in.size + 1000, 10000))
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
@@ -324,13 +332,10 @@ class FastSimulator:
                               *self.attempt_budget(t.size, tu.size), steps_in, steps_out,
                               X, stats)
         if not ok:
-            what = ("step size underflow" if stats[3] >= 0 else
-                    f"no progress within {int(stats[1] + stats[2] - stats[3] - 1)} step attempts, "
-                    f"{int(-stats[3] - 1)} of them Newton failures (a kink of the model's "
-                    "right-hand side?)")
             k_ok = max(0, int(np.searchsorted(t, stats[6])) - 1)     # last sample written
-            raise ConvergenceError(f"fast integrator: {what} at t = {stats[6]:.6g} s "
-                                   f"(state at t = {t[k_ok]:.6g} s: {X[k_ok].tolist()})")
+            raise ConvergenceError(f"fast integrator: {_stopped_early(stats)} at t = "
+                                   f"{stats[6]:.6g} s (state at t = {t[k_ok]:.6g} s: "
+                                   f"{X[k_ok].tolist()})")
         theta = X[:, 0, :]
         tips = np.sum(self.B[15] * np.sin(np.cumsum(theta, axis=1)), axis=1)
         n_out = int(stats[7])
@@ -391,14 +396,15 @@ class FastSimulator:
         tu, u, du, brk = np.array([0.0]), np.array([float(voltage_v)]), np.array([float(d_u)]), \
             np.array([False])
         X = np.empty((2, 5, self.n))
-        stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0], dtype=float)
+        stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0, 0], dtype=float)
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
                               self.h_max_s, self.restart_v, self.rejac_v,
                               *self.attempt_budget(2, 1), np.zeros(0),
                               np.zeros(0), X, stats)
         if not ok:
-            raise ConvergenceError(f"fast integrator: step size underflow in a {duration_s:g} s advance")
+            raise ConvergenceError(f"fast integrator: {_stopped_early(stats)} in a "
+                                   f"{duration_s:g} s advance")
         self._h_next = float(stats[0])
         return X[1].copy()
 
