@@ -96,8 +96,8 @@ class EquilibriumSolver:
         """A root near ``guess``, or None.
 
         ``allow_negative``: accept joints bent backwards (theta < 0), where nothing
-        zips. Only for guesses on the branch from rest (a continuation step or an
-        earlier solution): in a long hanging chain the base joints bend backwards
+        zips. Only for guesses on the branch from rest (a simulation from rest,
+        :meth:`_simulated`, or an earlier such solution): in a long hanging chain the base joints bend backwards
         under the weight of the curled links beyond them (n >= 32 with the default
         links). Elsewhere a theta < 0 root at U != 0 is spurious.
         """
