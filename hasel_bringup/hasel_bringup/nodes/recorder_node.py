@@ -47,7 +47,7 @@ from std_msgs.msg import Bool
 
 from ..bag_writer import BagWriter
 from ..graph_topics import DEFAULT_RECORDED, resolve_topics
-from hasel_driver.nodes.spin import executor_name, make_executor, spin
+from hasel_driver.nodes.spin import executor_name, spin, start_node
 from hasel_sim.nodes.ready import READY_QOS, RECORDER_READY_TOPIC
 from hasel_sim.nodes.ros_params import declare_table
 
@@ -160,14 +160,9 @@ class RecorderNode(Node):
 
 def main(args=None) -> int:
     rclpy.init(args=args)
-    try:
-        node = RecorderNode()
-        executor = make_executor(node.context)
-    except Exception as exc:  # noqa: BLE001 - bad parameters, existing bag, HASEL_EXECUTOR
-        print(f"hasel_recorder: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node, executor = start_node(RecorderNode, "hasel_recorder")   # bad parameters, existing bag
+    if node is None:
         return 1
-    executor.add_node(node)
     node.get_logger().info(f"executor: {executor_name(executor)}")
     print("hasel_recorder READY", flush=True)
     try:

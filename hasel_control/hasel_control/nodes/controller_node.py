@@ -54,7 +54,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hasel_driver.nodes.output_params import descriptor
-from hasel_driver.nodes.spin import executor_name, make_executor, spin
+from hasel_driver.nodes.spin import executor_name, spin, start_node
 from hasel_interfaces.msg import ControllerStatus, StateEstimate, VoltageCommand
 from hasel_interfaces.srv import SetTipPosition
 from hasel_model import HaselModel, HaselParameters
@@ -382,20 +382,9 @@ def main(args=None) -> int:
     # GIL switch interval keeps the control loop's latency low meanwhile.
     sys.setswitchinterval(5e-4)
     rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except Exception as exc:  # noqa: BLE001 - bad parameters
-        print(f"hasel_controller: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node, executor = start_node(ControllerNode, "hasel_controller")
+    if node is None:
         return 1
-    try:
-        executor = make_executor(node.context)
-    except ValueError as exc:   # a bad HASEL_EXECUTOR
-        print(f"hasel_controller: cannot start: {exc}", file=sys.stderr)
-        node.destroy_node()
-        rclpy.try_shutdown()
-        return 1
-    executor.add_node(node)
     node.start_setpoint_thread()
     node.get_logger().info(f"executor: {executor_name(executor)} (setpoint service: single, "
                            "own thread)")

@@ -42,6 +42,7 @@ import sys
 
 import signal
 
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 #: environment variable selecting the executor
@@ -108,6 +109,31 @@ def install_shutdown_handler(context) -> bool:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, handler)
     return True
+
+
+def start_node(factory, tag: str):
+    """Build the node (``factory()``) and an executor for it; the start-up of a
+    node's ``main`` after ``rclpy.init``.
+
+    Returns ``(node, executor)`` with the node added, or ``(None, None)`` after
+    printing ``<tag>: cannot start: ...`` on stderr and shutting rclpy down
+    (bad parameters, or a bad ``HASEL_EXECUTOR``).
+    """
+    try:
+        node = factory()
+    except Exception as exc:  # noqa: BLE001 - bad parameters, files, configuration
+        print(f"{tag}: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return None, None
+    try:
+        executor = make_executor(node.context)
+    except ValueError as exc:   # a bad HASEL_EXECUTOR
+        print(f"{tag}: cannot start: {exc}", file=sys.stderr)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return None, None
+    executor.add_node(node)
+    return node, executor
 
 
 def executor_name(executor) -> str:

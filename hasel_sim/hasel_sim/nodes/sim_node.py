@@ -67,7 +67,7 @@ from ..sim_core import SimRig
 from .ready import READY_QOS
 from .ros_params import declare_table
 
-from hasel_driver.nodes.spin import executor_name, make_executor, spin
+from hasel_driver.nodes.spin import executor_name, spin, start_node
 from hasel_driver.nodes.rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC,  # noqa: F401
                                           ESTOP_SERVICE, MEASUREMENT_QOS, MEASUREMENT_TOPIC,
                                           RESET_SERVICE, STATUS_QOS, STATUS_TOPIC)
@@ -549,20 +549,9 @@ class SimNode(Node):
 
 def main(args=None) -> int:
     rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except Exception as exc:  # noqa: BLE001 - bad parameters
-        print(f"hasel_sim: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node, executor = start_node(SimNode, "hasel_sim")
+    if node is None:
         return 1
-    try:
-        executor = make_executor(node.context)
-    except ValueError as exc:   # a bad HASEL_EXECUTOR
-        print(f"hasel_sim: cannot start: {exc}", file=sys.stderr)
-        node.destroy_node()
-        rclpy.try_shutdown()
-        return 1
-    executor.add_node(node)
     rc = 0
     node.get_logger().info(f"executor: {executor_name(executor)}")
     print("hasel_sim READY", flush=True)

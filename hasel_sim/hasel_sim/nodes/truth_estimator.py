@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from hasel_driver.nodes.spin import make_executor, spin
+from hasel_driver.nodes.spin import spin, start_node
 from hasel_interfaces.msg import StateEstimate
 
 TRUTH_TOPIC = "/hasel/sim/ground_truth"
@@ -98,14 +98,9 @@ class TruthEstimator(Node):
 
 def main(args=None) -> int:
     rclpy.init(args=args)
-    try:
-        node = TruthEstimator()
-        executor = make_executor(node.context)
-    except ValueError as exc:   # a bad HASEL_EXECUTOR
-        print(f"truth_estimator: cannot start: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node, executor = start_node(TruthEstimator, "truth_estimator")
+    if node is None:
         return 1
-    executor.add_node(node)
     print("truth_estimator READY", flush=True)
     try:
         spin(executor, node.context)
