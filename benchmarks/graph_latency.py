@@ -8,11 +8,14 @@ wall time, after a setpoint of 2 cm, and prints
 * the sense -> command latency through the graph: VoltageCommand.header.stamp
   (when the controller computed it) minus VoltageCommand.measurement_stamp (when
   the sim took the sample it reacts to), median and p99, from the recorded bag;
-* the recorder's drops at graph rates: gaps in a sequence-numbered probe topic
-  (std_msgs/UInt64 at 1 kHz, published by this script and recorded with the
-  graph's topics) after the recorder matched it; and, for information,
-  messages each process says it published minus messages in the bag (this also
-  counts what was published before discovery matched the recorder);
+* the recorder's drops at graph rates: the messages lost on every recorded
+  topic after the first one the recorder took, from the gaps in each
+  publisher's DDS sequence numbers (``recorder: LOST``, counted by the
+  recorder in its batched mode; until 2026-12-12 this was a 1 kHz probe topic
+  published by this script, which cost ~14 % of a core of the 2 shared); and,
+  for information, messages each process says it published minus messages in
+  the bag (this also counts what was published before discovery matched the
+  recorder);
 * for information, each node's CPU use over the measured window (% of one
   core, from /proc: user + system time of the process) and the machine's load
   average at the end (the benchmark shares 2 cores with whatever else runs);
@@ -40,7 +43,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import threading
 import re
 import statistics
 import subprocess
@@ -174,7 +176,7 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="hasel-graph-latency-"))
     ov = [f"sim.sensor_rate_hz={args.sensor_rate_hz}", f"controller.rate_hz={args.control_rate_hz}",
           f"recorder.output_dir={tmp}", "recorder.bag_name=bench",
-          "recorder.topics=" + json.dumps(DEFAULT_RECORDED + ["/bench/probe=std_msgs/msg/UInt64"]),
+          "recorder.topics=" + json.dumps(DEFAULT_RECORDED),
           *args.set]
     graph = GraphDescription.load(REPO / "hasel_bringup" / "config" / "sim_graph.yaml", ov)
     for node in graph.nodes:
@@ -208,26 +210,11 @@ def main() -> int:
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         ex.spin_until_future_complete(fut, timeout_sec=30)
-        from std_msgs.msg import UInt64
-        probe = node.create_publisher(UInt64, "/bench/probe", 200)
-        stop = threading.Event()
-
-        def probe_loop():
-            k, t_next = 0, time.monotonic()
-            while not stop.is_set():
-                probe.publish(UInt64(data=k))
-                k += 1
-                t_next += 1e-3
-                time.sleep(max(0.0, t_next - time.monotonic()))
-        th = threading.Thread(target=probe_loop, daemon=True)
-        th.start()
         procs = {c.spec.name: c.popen.pid for c in runner.children}
         procs["benchmark"] = os.getpid()
         cpu0, wall0 = {k: cpu_s(v) for k, v in procs.items()}, time.monotonic()
         why = runner.wait(timeout_s=args.seconds)
         cpu1, wall1 = {k: cpu_s(v) for k, v in procs.items()}, time.monotonic()
-        stop.set()
-        th.join()
         time.sleep(0.2)
         ex.shutdown()
         node.destroy_node()
@@ -258,8 +245,10 @@ def main() -> int:
                  "/hasel/voltage_command": said("controller", r"published (\d+) commands")}
     drops = {k: (v - len(bag[k])) if v is not None else None for k, v in published.items()}
 
-    seq = [m.data for _, m in bag.get("/bench/probe", [])]
-    probe_drops = (seq[-1] - seq[0] + 1 - len(seq)) if seq else None
+    lost_line = [line for line in runner.output("recorder") if "recorder: LOST" in line]
+    lost = json.loads(lost_line[-1].split("LOST", 1)[1]) if lost_line else None
+    counted = {k: v for k, v in (lost or {}).items() if isinstance(v, int)}
+    recorded = sum(len(bag.get(k, [])) for k in counted)
     base = baseline_hop_ms(env)
     lease.release()
     print(f"sim achieved sensor rate: {rate_m:.1f} Hz (target {args.sensor_rate_hz:g})")
@@ -271,9 +260,10 @@ def main() -> int:
           f"{statistics.median(base):.3f} ms, p99 {pct(base, 99):.3f} ms over {len(base)}")
     print(f"ratio graph p99 / baseline p99: {pct(lat_ms, 99) / pct(base, 99):.2f} "
           "(the graph has 2 hops: sim -> estimator -> controller)")
-    print(f"recorder drops: {probe_drops} of {len(seq)} probe messages at 1 kHz after the first "
-          f"one recorded; published - recorded incl. before discovery: {drops}; exit codes "
-          f"{codes}")
+    total_lost = sum(counted.values()) if lost is not None else None
+    print(f"recorder drops: {total_lost} lost of {recorded} recorded on {len(counted)} topics "
+          f"(publisher sequence gaps after each topic's first message; per topic {lost}); "
+          f"published - recorded incl. before discovery: {drops}; exit codes {codes}")
     cpu = ", ".join(f"{k} {100 * (cpu1[k] - cpu0[k]) / (wall1 - wall0):.0f}%" for k in procs
                     if cpu0[k] is not None and cpu1[k] is not None)
     print(f"CPU over the window (% of one core): {cpu}; load average "

@@ -107,17 +107,26 @@ class BagWriter:
         self.stats.received[topic] += 1
         self._q.put((topic, int(timestamp_ns), data))
 
+    def put_many(self, items) -> None:
+        """Queue a batch of ``(topic, timestamp_ns, data)`` (one queue item)."""
+        if self._closed:
+            return
+        received = self.stats.received
+        for topic, _, _ in items:
+            received[topic] += 1
+        self._q.put(list(items))
+
     def _run(self) -> None:
         while True:
             item = self._q.get()
             if item is None:
                 return
-            topic, ts, data = item
-            try:
-                self._writer.write(self._conns[topic], ts, data)
-                self.stats.written[topic] += 1
-            except Exception:  # noqa: BLE001 - counted, reported at close
-                self.stats.errors += 1
+            for topic, ts, data in (item if isinstance(item, list) else (item,)):
+                try:
+                    self._writer.write(self._conns[topic], int(ts), data)
+                    self.stats.written[topic] += 1
+                except Exception:  # noqa: BLE001 - counted, reported at close
+                    self.stats.errors += 1
             size = self._q.qsize()
             if size > self.stats.max_queue:
                 self.stats.max_queue = size

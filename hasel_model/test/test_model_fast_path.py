@@ -100,6 +100,23 @@ def test_plant_fast_matches_simulate(model4):
     assert plant.current_a == pytest.approx(model4.output(x), rel=1e-6)
 
 
+def test_plant_fast_full_state_against_the_full_model(model4):
+    """The fast plant's l_p and Q (not states of its reduced model) match a tight
+    solution of the full PH model, and Q = C(theta, l_p) V_C with the geometry's C."""
+    U, T = 7000.0, 0.2
+    _, X = _ref_tip(model4, np.array([0.0, T]), inputs.Constant(U))
+    plant = Plant(model4, method="fast")
+    for _ in range(200):
+        plant.advance(U, T / 200)
+    x, ref = model4.layout.split(plant.state), model4.layout.split(X[-1])
+    np.testing.assert_allclose(x["theta"], ref["theta"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(x["l_p"], ref["l_p"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(x["Q"], ref["Q"], rtol=1e-5, atol=0)
+    C = model4.geometry.capacitance(x["theta"], x["l_p"])
+    V_C = plant._fast.derivative(plant._xf, U)[1][1]
+    np.testing.assert_allclose(x["Q"], C * V_C, rtol=1e-12, atol=0)
+
+
 def test_bad_inputs_raise_clear_errors(model4):
     fs = FastSimulator(model4.params)
     t = np.linspace(0, 0.1, 11)

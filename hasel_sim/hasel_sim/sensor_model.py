@@ -90,6 +90,7 @@ class ChannelConfig:
             raise ValueError(f"adc_bits must be an integer in 0..32 (0 = no quantisation), "
                              f"got {bits!r}")
         object.__setattr__(self, "adc_bits", int(bits))
+        object.__setattr__(self, "_lsb_v", self.lsb_v)   # measure() runs 3000 times a second
 
     @property
     def lsb_v(self) -> float:
@@ -122,7 +123,7 @@ class ChannelConfig:
             volts += self.noise_v_rms * rng.standard_normal()
         valid = abs(volts) <= self.valid_range_v
         volts = min(max(volts, -self.input_range_v), self.input_range_v)
-        lsb = self.lsb_v
+        lsb = self._lsb_v
         if lsb > 0:
             volts = round(volts / lsb) * lsb
         return self.offset_si + volts * self.scale_si_per_v, bool(valid)
@@ -247,6 +248,21 @@ class DelayLine:
         return self._buf[0][1]
 
 
+class _NormalBlock:
+    """Standard normal draws of ``rng`` taken a block at a time: the same sequence as
+    one ``rng.standard_normal()`` per draw, at a tenth of the cost per draw."""
+
+    def __init__(self, rng: np.random.Generator, size: int = 4096):
+        self._rng, self._size = rng, size
+        self._block, self._k = [], 0
+
+    def standard_normal(self) -> float:
+        if self._k >= len(self._block):
+            self._block, self._k = self._rng.standard_normal(self._size).tolist(), 0
+        self._k += 1
+        return self._block[self._k - 1]
+
+
 @dataclass(frozen=True)
 class Reading:
     """One simulated DAQ sample; the fields of ``hasel_interfaces/RigMeasurement``."""
@@ -280,6 +296,7 @@ class SensorModel:
         if not isinstance(self.config, SensorConfig):
             raise TypeError("config must be a SensorConfig")
         self.rng = np.random.default_rng(seed)
+        self._noise = _NormalBlock(self.rng)
         self._lines = {name: DelayLine(getattr(self.config, name).latency_s)
                        for name in ("tip", "voltage", "current")}
 
@@ -295,7 +312,7 @@ class SensorModel:
         for name, value in (("tip", tip_m), ("voltage", voltage_v), ("current", current_a)):
             line = self._lines[name]
             line.push(t_s, value)
-            out[name] = getattr(c, name).measure(line.delayed(t_s), self.rng)
+            out[name] = getattr(c, name).measure(line.delayed(t_s), self._noise)
         tip, tip_ok = out["tip"]
         volt, _volt_ok = out["voltage"]
         cur, cur_ok = out["current"]

@@ -59,3 +59,25 @@ def test_flat_round_trip_and_validation():
         ChannelConfig(scale_si_per_v=0.0)
     with pytest.raises(LookupError):
         DelayLine(0.0).delayed(0.0)
+
+
+def test_block_noise_draws_equal_one_draw_at_a_time():
+    """The sensor model's block-wise noise gives exactly the readings of drawing each
+    normal from the seeded generator in turn (as ChannelConfig.measure does when given
+    the generator itself), across a block boundary."""
+    cfg = SensorConfig()
+    sm = SensorModel(cfg, seed=11)
+    rng = np.random.default_rng(11)
+    lines = {name: DelayLine(getattr(cfg, name).latency_s)
+             for name in ("tip", "voltage", "current")}
+    for k in range(3000):          # 3 channels x 2 draws: > 4096 draws
+        t = k * 1e-3
+        vals = {"tip": 0.01 + 1e-5 * k, "voltage": 5.0 * k, "current": 1e-4}
+        got = sm.sample(t, tip_m=vals["tip"], voltage_v=vals["voltage"], current_a=vals["current"])
+        want = {}
+        for name, v in vals.items():
+            lines[name].push(t, v)
+            want[name] = getattr(cfg, name).measure(lines[name].delayed(t), rng)
+        assert (got.tip_m, got.tip_valid) == want["tip"]
+        assert got.voltage_v == want["voltage"][0]
+        assert (got.current_a, got.current_valid) == want["current"]

@@ -13,7 +13,29 @@ Parameters: ``topics`` (string list; ``/name`` for a known graph topic or
 ``/name=pkg/msg/Type``; default: every topic of docs/architecture.md),
 ``output_dir`` (default ``out/bags``), ``bag_name`` (default
 ``hasel_<date>_<time>``), ``queue_depth`` (DDS history per subscription),
-``require_publishers`` and ``ready_topic`` (below).
+``require_publishers`` and ``ready_topic`` (below), ``take_period_s`` (below).
+
+Taking in batches: in real time (no ``use_sim_time``) the subscriptions live
+on a companion node that no executor spins, and a wall timer takes every
+waiting message of every subscription each ``take_period_s`` (default 10 ms),
+handing them to the writer as one batch. The bag time of each message is its
+reception time in the DDS layer (``received_timestamp``, the ROS clock's
+base without sim time), so batching does not blur the stamps. Compared with a
+callback per message (~4.5 kHz of messages in the benchmark graph) the
+recorder wakes up 100 times a second instead of thousands, and its CPU
+leaves the latency chain alone (docs/graph.md, "Latency"). The DDS history
+(``queue_depth``, 1000) holds one second of a 1 kHz topic, so a take period
+of up to about 0.5 s loses nothing. On stop, one last take drains the
+readers before the bag closes. ``take_period_s: 0``, and any run under
+``use_sim_time`` (the bag time must then be sim time at reception), use a
+callback per message.
+
+Losses: in batched mode the recorder also counts, per topic, the gaps in the
+publisher's sequence numbers after the first message it took (messages the
+DDS layer lost between that publisher and the recorder, for example a
+publisher's history overwritten while the recorder was starved), and prints
+``recorder: LOST {...}`` at the end (a topic with several publishers is
+reported as unknown: their numbers interleave).
 
 Ready gate: with ``require_publishers`` (recorded topics), the recorder
 publishes ``std_msgs/Bool`` on ``ready_topic`` (default
@@ -64,6 +86,9 @@ PARAMETERS = {
                            "empty = ready at once", None, True),
     "ready_topic": (RECORDER_READY_TOPIC, "std_msgs/Bool, transient local: false until every "
                     "require_publishers subscription is matched, then true", None, True),
+    "take_period_s": (0.01, "real time: take every waiting message each this often (wall), s; "
+                      "0 = a callback per message (always so under use_sim_time)",
+                      (0.0, 0.5), True),
     "match_check_period_s": (0.05, "how often (wall) the matched publishers are counted until "
                              "ready, s", (0.001, 10.0), True),
 }
@@ -91,6 +116,13 @@ class RecorderNode(Node):
             raise ValueError(f"require_publishers {unknown} are not recorded topics "
                              f"({sorted(topics)})")
         depth = int(self.p["queue_depth"])
+        sim_time = self.get_parameter("use_sim_time").value
+        self.batched = self.p["take_period_s"] > 0 and not sim_time
+        # batched: the subscriptions sit on a node no executor spins (no callback per
+        # message); the take timer below empties them
+        self._reader = (Node("hasel_recorder_reader", context=self.context)
+                        if self.batched else None)
+        owner = self._reader or self
         self.subs = {}
         for topic, msgtype in topics.items():
             qos = QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
@@ -98,10 +130,11 @@ class RecorderNode(Node):
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL
                                          if topic == "/hasel/output/status"
                                          else DurabilityPolicy.VOLATILE))
-            self.subs[topic] = self.create_subscription(
+            events = (SubscriptionEventCallbacks(matched=lambda _info: self._check_ready())
+                      if topic in required and not self.batched else None)
+            self.subs[topic] = owner.create_subscription(
                 _import_type(msgtype), topic, self._callback(topic), qos, raw=True,
-                event_callbacks=(SubscriptionEventCallbacks(
-                    matched=lambda _info: self._check_ready()) if topic in required else None))
+                event_callbacks=events)
         self.required = required
         self.ready = False
         self._t0 = time.monotonic()
@@ -117,6 +150,18 @@ class RecorderNode(Node):
                                                   self._check_ready, clock=wall)
         if self.p["report_period_s"] > 0:
             self.create_timer(self.p["report_period_s"], self._report, clock=wall)
+        self.takes = 0
+        #: batched mode: messages lost between a publisher and this recorder, per topic:
+        #: gaps in the publisher's sequence numbers after the first message taken
+        #: (topics with more than one publisher are not counted: gaps_unknown)
+        self.gaps = {t: 0 for t in topics}
+        self.gaps_unknown = set()
+        self._last_seq = {}
+        if self.batched:
+            self.create_timer(self.p["take_period_s"], self.take_waiting, clock=wall)
+        self.get_logger().info(
+            f"taking {'in batches every ' + format(self.p['take_period_s'] * 1e3, 'g') + ' ms'}"
+            if self.batched else "taking with a callback per message")
 
     def unmatched(self) -> list:
         """Required topics without a matched publisher."""
@@ -144,6 +189,36 @@ class RecorderNode(Node):
             put(topic, clock.now().nanoseconds, data)
         return cb
 
+    def take_waiting(self) -> int:
+        """Batched mode: take every waiting message of every subscription; return the
+        number taken."""
+        batch = []
+        clock = self.get_clock()
+        last_seq, gaps = self._last_seq, self.gaps
+        for topic, sub in self.subs.items():
+            handle, msg_type = sub.handle, sub.msg_type
+            while True:
+                with handle:
+                    got = handle.take_message(msg_type, True)
+                if got is None:
+                    break
+                data, info = got
+                t_ns = info.get("received_timestamp", 0) or clock.now().nanoseconds
+                batch.append((topic, t_ns, data))
+                seq = info.get("publication_sequence_number")
+                prev = last_seq.get(topic)
+                if seq is not None and topic not in self.gaps_unknown:
+                    if prev is not None and seq <= prev:
+                        self.gaps_unknown.add(topic)   # a second publisher interleaves
+                    else:
+                        if prev is not None:
+                            gaps[topic] += seq - prev - 1
+                        last_seq[topic] = seq
+        if batch:
+            self.writer.put_many(batch)
+        self.takes += 1
+        return len(batch)
+
     def _report(self) -> None:
         total = sum(self.writer.stats.received.values())
         waiting = "" if self.ready else f"; waiting for publishers on {self.unmatched()}"
@@ -151,8 +226,17 @@ class RecorderNode(Node):
                                f"{self.writer.stats.max_queue}{waiting}")
 
     def finish(self) -> dict:
+        if self.batched:
+            try:
+                self.take_waiting()       # what arrived since the last take
+            except Exception as exc:  # noqa: BLE001 - a context shut down under us
+                print(f"recorder: last take failed: {exc}", flush=True)
         counts = self.writer.close()
         print(f"recorder: COUNTS {json.dumps(counts)}", flush=True)
+        if self.batched:
+            lost = {t: ("unknown: several publishers" if t in self.gaps_unknown else g)
+                    for t, g in self.gaps.items()}
+            print(f"recorder: LOST {json.dumps(lost)}", flush=True)
         print(f"recorder: DROPPED {self.writer.dropped}", flush=True)
         print(f"recorder: closed bag {self.bag_path}", flush=True)
         return counts
@@ -172,6 +256,8 @@ def main(args=None) -> int:
     finally:
         node.finish()
         executor.shutdown(timeout_sec=0.1)
+        if node._reader is not None:
+            node._reader.destroy_node()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -55,6 +55,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hasel_driver.nodes.output_params import descriptor
 from hasel_driver.nodes.spin import executor_name, spin, start_node
+from hasel_driver.nodes.wire import WireError, read_state_estimate
 from hasel_interfaces.msg import ControllerStatus, StateEstimate, VoltageCommand
 from hasel_interfaces.srv import SetTipPosition
 from hasel_model import HaselModel, HaselParameters
@@ -68,8 +69,9 @@ COMMAND_TOPIC = "/hasel/voltage_command"
 STATUS_TOPIC = "/hasel/controller/status"
 SETPOINT_SERVICE = "/hasel/controller/set_tip_position"
 
-#: Reliable, keep-last 200 (0.4 s at 500 Hz): a CPU-starved recorder loses nothing.
-QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+#: Reliable, keep-last 1000 (2 s at 500 Hz): a CPU-starved recorder loses nothing
+#: (see hasel_driver.nodes.rig_topics.MEASUREMENT_QOS).
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: The estimate subscription keeps only the newest estimate: a controller that fell
 #: behind acts on the latest state, not on a backlog of old ones (each of which would
 #: give a command that reacts to a stale sample). Reliable, so it matches the
@@ -123,16 +125,13 @@ def gains_from(values: dict) -> Gains:
     return Gains(**kw)
 
 
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 class EstimateError(ValueError):
     """A StateEstimate that cannot be used as a controller state."""
 
 
 def state_from_estimate(msg, n: int) -> np.ndarray:
-    """The 5n state vector [theta, l_p, p, phi, Q] of a StateEstimate message.
+    """The 5n state vector [theta, l_p, p, phi, Q] of a StateEstimate message (or of
+    the :class:`hasel_driver.nodes.wire.StateEstimateFields` read from its bytes).
 
     Raises
     ------
@@ -147,7 +146,7 @@ def state_from_estimate(msg, n: int) -> np.ndarray:
     for name, arr in blocks:
         if len(arr) != n:
             raise EstimateError(f"estimate field {name} has {len(arr)} entries, expected n = {n}")
-    x = np.concatenate([np.asarray(a, dtype=float) for _, a in blocks])
+    x = np.concatenate([a for _, a in blocks]).astype(float, copy=False)
     if not np.isfinite(x).all():
         bad = [name for name, a in blocks if not np.isfinite(np.asarray(a, float)).all()]
         raise EstimateError(f"estimate has non-finite entries in {bad}")
@@ -193,7 +192,10 @@ class ControllerNode(Node):
 
         self.pub_cmd = self.create_publisher(VoltageCommand, COMMAND_TOPIC, QOS)
         self.pub_status = self.create_publisher(ControllerStatus, STATUS_TOPIC, QOS)
-        self.create_subscription(StateEstimate, ESTIMATE_TOPIC, self._on_estimate, ESTIMATE_QOS)
+        # raw: the callback reads the fields it needs from the bytes (wire.py), instead of
+        # rclpy building a StateEstimate object 1000 times a second
+        self.create_subscription(StateEstimate, ESTIMATE_TOPIC, self._on_estimate, ESTIMATE_QOS,
+                                 raw=True)
         self.create_timer(self.period_s, self._on_timer)
         #: the companion node that serves the setpoint (see the module docstring)
         self.setpoint_node = Node("hasel_controller_setpoint", context=self.context,
@@ -271,10 +273,11 @@ class ControllerNode(Node):
         return resp
 
     # ------------------------------------------------------------ estimates
-    def _on_estimate(self, msg) -> None:
+    def _on_estimate(self, data: bytes) -> None:
         try:
+            msg = read_state_estimate(data)
             x = state_from_estimate(msg, self.n)
-        except EstimateError as exc:
+        except (WireError, EstimateError) as exc:
             self.rejected_estimates += 1
             self._invalid_reason = f"rejected state estimate: {exc}"
             self.get_logger().warning(f"{self._invalid_reason} (total {self.rejected_estimates})",
@@ -283,7 +286,7 @@ class ControllerNode(Node):
         self._invalid_reason = ""
         self._x = x
         self._est_msg = msg
-        self._est_stamp_s = _seconds(msg.header.stamp)
+        self._est_stamp_s = msg.stamp[0] + msg.stamp[1] * 1e-9
         if self.p["trigger"] == "estimate":
             # Decimate on the period grid of the stamps (k * period), so that commands
             # line up with the sim's lock-step period and with a steady sensor rate.
@@ -345,7 +348,8 @@ class ControllerNode(Node):
         cmd.header.stamp = now_msg.to_msg()
         cmd.header.frame_id = self.p["frame_id"]
         if self._est_msg is not None and mode != "stale":
-            cmd.measurement_stamp = self._est_msg.measurement_stamp
+            cmd.measurement_stamp.sec, cmd.measurement_stamp.nanosec = \
+                self._est_msg.measurement_stamp
         cmd.voltage_v = float(voltage)
         self.pub_cmd.publish(cmd)
         self._commands += 1

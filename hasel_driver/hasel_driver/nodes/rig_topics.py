@@ -13,9 +13,13 @@ RESET_SERVICE = "/hasel/output/reset"
 #: alike; a lost command is what the watchdog is for.
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                          history=HistoryPolicy.KEEP_LAST)
-#: Measurements: reliable; keep-last 200 (0.2 s at 1 kHz) so a CPU-starved reader
-#: (the recorder) is not overrun by the writer's history.
-MEASUREMENT_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-#: Status: reliable, transient local (a late subscriber gets the latest status).
-STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+#: Measurements: reliable; keep-last 1000 (1 s at 1 kHz). A sample the reader's DDS
+#: thread could not take in time (a CPU-starved recorder) is resent from the writer's
+#: history on the reader's request; with 200 (0.2 s) the recorder measured 85 of
+#: 30 000 lost in one run of benchmarks/graph_latency.py (docs/graph.md, "Latency").
+MEASUREMENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Status: reliable, transient local (a late subscriber gets the latest statuses).
+#: Keep-last 10, not 1: with 1, a status published right after another (a mode change
+#: after a periodic one) replaced it before the recorder had it (3-4 lost per run).
+STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

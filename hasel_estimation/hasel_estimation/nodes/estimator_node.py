@@ -38,9 +38,11 @@ from ..ekf import EstimatorInputError, HaselEKF  # noqa: E402
 
 MEASUREMENT_TOPIC = "/hasel/measurement"
 ESTIMATE_TOPIC = "/hasel/state_estimate"
-# Reliable keep-last 200 (0.2 s at 1 kHz), as the graph's other publishers: a
-# CPU-starved reader is not overrun by the writer's history.
+# Measurements: reliable keep-last 200 (0.2 s at 1 kHz).
 QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+# Estimates: keep-last 1000, as hasel_driver.nodes.rig_topics.MEASUREMENT_QOS: a
+# CPU-starved reader (the recorder) is not overrun by the writer's history.
+PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 #: node-only parameters: name -> (default, description)
 NODE_PARAMETERS = {
@@ -94,7 +96,7 @@ class EstimatorNode(Node):
             warm.step((k + 1) * self.cfg.dt_s, 0.0, True, 500.0 * k)
         self.ekf = HaselEKF(self.model, self.cfg)
         self._fresh = True
-        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, QOS)
+        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, PUB_QOS)
         self.sub = self.create_subscription(RigMeasurement, MEASUREMENT_TOPIC, self._on_meas, QOS)
         self.rejected_messages = 0
         self.get_logger().info(

@@ -134,8 +134,8 @@ def curve_batch(theta, CT, LPT, DLT, out):
 def rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
     """Right-hand side of the reduced model into ``out`` (5, n).
 
-    ``aux`` (4, n) receives the node voltage, the capacitor voltage, the input
-    gain ga and l_p of every subsystem.
+    ``aux`` (5, n) receives the node voltage, the capacitor voltage, the input
+    gain ga, l_p and the capacitance C of every subsystem (Q = C V_C).
     """
     n = x.shape[1]
     Cr, Rr, Rleak, Kc, tauc = E[0], E[1], E[2], E[3], E[4]
@@ -214,6 +214,11 @@ def rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
         aux[1, i] = VC
         aux[2, i] = ga
         aux[3, i] = lp
+        aux[4, i] = C
+
+
+#: rows of the ``aux`` array of :func:`rhs`
+AUX_ROWS = 5
 
 
 @njit(cache=True)
@@ -222,7 +227,7 @@ def observe_batch(X, u, B, E, g_tip, CT, LPT, DLT, out):
     of state X[j] (5, n) under voltage u[j]."""
     n = X.shape[2]
     f = np.empty((S, n))
-    aux = np.empty((4, n))
+    aux = np.empty((AUX_ROWS, n))
     for j in range(X.shape[0]):
         rhs(X[j], u[j], 0.0, B, E, g_tip, CT, LPT, DLT, f, aux)
         for q in range(4):
@@ -305,7 +310,7 @@ def quasistatic_run(u_native, k, dt, fine_intervals, B, E, g_tip, CT, LPT, DLT, 
     k3 = np.empty((S, n))
     k4 = np.empty((S, n))
     xt = np.empty((S, n))
-    aux = np.empty((4, n))
+    aux = np.empty((AUX_ROWS, n))
     h = dt / k
     fine = 0
     prev = u_native[0]
@@ -646,7 +651,7 @@ def integrate(t_out, tu, uu, duu, brk, x0, B, E, g_tip, CT, LPT, DLT, rtol, atol
     f = np.empty((S, n))
     r = np.empty((S, n))
     err = np.empty((S, n))
-    aux = np.empty((4, n))
+    aux = np.empty((AUX_ROWS, n))
     J = np.empty((n, S, S))
     LU = np.empty((n, S, S))
     piv = np.empty((n, S), dtype=np.int64)

@@ -204,6 +204,10 @@ class FastSimulator:
         self.B = base_array(params, self.elements)
         self.g = float(params.g)
         self.CT, self.LPT, self.DLT = curve_table(params)
+        self._scratch_f = np.empty((5, self.n))
+        # work arrays of advance() (a plant stepped at 1 kHz calls it every tick)
+        self._adv = (np.zeros(2), np.zeros(1), np.zeros(1), np.zeros(1),
+                     np.zeros(1, dtype=bool), np.empty((2, 5, self.n)), np.zeros(9), np.zeros(0))
         self.rtol = float(rtol)
         self.h_max_s = float(h_max_s)
         self.jump_v = float(jump_v)
@@ -260,10 +264,9 @@ class FastSimulator:
         """(:meth:`to_full`, :meth:`current_a`) from one evaluation of the kernel's
         derivative (a plant stepped at 1 kHz reads both every tick)."""
         x = self.check_state(x)
-        _, aux = self.derivative(x, voltage_v)
-        lp = aux[3]
-        Q = model.geometry.capacitance(x[0], lp) * aux[1]
-        full = model.layout.join({"theta": x[0], "l_p": lp, "p": x[1], "phi": x[2], "Q": Q})
+        aux = self._aux(x, voltage_v)
+        full = model.layout.join({"theta": x[0], "l_p": aux[3], "p": x[1], "phi": x[2],
+                                  "Q": aux[4] * aux[1]})
         return full, self._current(aux)
 
     def check_state(self, x) -> np.ndarray:
@@ -275,12 +278,19 @@ class FastSimulator:
         return np.ascontiguousarray(x)
 
     def derivative(self, x, voltage_v: float, d_u: float = 0.0):
-        """(dx/dt (5, n), aux (4, n) = node voltage, capacitor voltage, ga, l_p)."""
+        """(dx/dt (5, n), aux (5, n) = node voltage, capacitor voltage, ga, l_p, C)."""
         out = np.empty((5, self.n))
-        aux = np.empty((4, self.n))
+        aux = np.empty((kernel.AUX_ROWS, self.n))
         kernel.rhs(self.check_state(x), float(voltage_v), float(d_u), self.B, self.E, self.g,
                    self.CT, self.LPT, self.DLT, out, aux)
         return out, aux
+
+    def _aux(self, x, voltage_v: float) -> np.ndarray:
+        """The aux rows of :meth:`derivative` for a state already checked."""
+        aux = np.empty((kernel.AUX_ROWS, self.n))
+        kernel.rhs(x, float(voltage_v), 0.0, self.B, self.E, self.g, self.CT, self.LPT,
+                   self.DLT, self._scratch_f, aux)
+        return aux
 
     def observe(self, states, voltage_v) -> np.ndarray:
         """(N, 4, n): node voltage, capacitor voltage, ga and l_p of states (N, 5, n)
@@ -304,9 +314,8 @@ class FastSimulator:
 
     def charge_c(self, x, voltage_v: float) -> np.ndarray:
         """Q_i = C_i(theta, l_p) V_C,i, the charge the full model carries, C."""
-        from ..geometry import GeometryModel
-        _, aux = self.derivative(x, voltage_v)
-        return GeometryModel(self.params).capacitance(np.asarray(x)[0], aux[3]) * aux[1]
+        aux = self._aux(self.check_state(x), voltage_v)
+        return aux[4] * aux[1]
 
     # -------------------------------------------------------------- simulation
     def simulate(self, t_s, voltage, x0=None, d_u=None, d_a=None, steps=None) -> FastRun:
@@ -392,16 +401,14 @@ class FastSimulator:
                 or abs(float(d_u) - last[1]) > self.du_jump_nm):
             self._h_next = 0.0
         self._last_u = (float(voltage_v), float(d_u))
-        t = np.array([0.0, float(duration_s)])
-        tu, u, du, brk = np.array([0.0]), np.array([float(voltage_v)]), np.array([float(d_u)]), \
-            np.array([False])
-        X = np.empty((2, 5, self.n))
-        stats = np.array([self._h_next, 0, 0, 0, 0, 0, 0, 0, 0], dtype=float)
+        t, tu, u, du, brk, X, stats, none = self._adv
+        t[1], u[0], du[0] = float(duration_s), float(voltage_v), float(d_u)
+        stats[:] = 0.0
+        stats[0] = self._h_next
         ok = kernel.integrate(t, tu, u, du, brk, x, self.B, self.E, self.g, self.CT, self.LPT,
                               self.DLT, self.rtol, self.atol, self.scale, self.h_init_s,
                               self.h_max_s, self.restart_v, self.rejac_v,
-                              *self.attempt_budget(2, 1), np.zeros(0),
-                              np.zeros(0), X, stats)
+                              *self.attempt_budget(2, 1), none, none, X, stats)
         if not ok:
             raise ConvergenceError(f"fast integrator: {_stopped_early(stats)} in a "
                                    f"{duration_s:g} s advance")

@@ -68,6 +68,7 @@ from .ready import READY_QOS
 from .ros_params import declare_table
 
 from hasel_driver.nodes.spin import executor_name, spin, start_node
+from hasel_driver.nodes.wire import read_voltage_command
 from hasel_driver.nodes.rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC,  # noqa: F401
                                           ESTOP_SERVICE, MEASUREMENT_QOS, MEASUREMENT_TOPIC,
                                           RESET_SERVICE, STATUS_QOS, STATUS_TOPIC)
@@ -223,8 +224,9 @@ class SimNode(Node):
         self.pub_status = self.create_publisher(OutputStatus, STATUS_TOPIC, STATUS_QOS)
         self.pub_clock = (self.create_publisher(Clock, "/clock", CLOCK_QOS)
                           if self.sim_stamps else None)
+        # raw: the callback reads the three fields from the bytes (hasel_driver.nodes.wire)
         self.sub_cmd = self.create_subscription(VoltageCommand, COMMAND_TOPIC, self._on_command,
-                                                COMMAND_QOS)
+                                                COMMAND_QOS, raw=True)
         self.create_subscription(Disturbance, DISTURBANCE_TOPIC, self._on_disturbance,
                                  DISTURBANCE_QOS)
         self.create_service(Trigger, ARM_SERVICE, self._on_arm)
@@ -305,12 +307,14 @@ class SimNode(Node):
         return cb
 
     # ------------------------------------------------------------ inputs
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
         try:
+            msg = read_voltage_command(data)
             value = msg.voltage_v
             # lock-step: the command answers sim time t if it reacts to the measurement
             # taken at t (or, without a measurement stamp, was computed at t)
-            stamp_s = _seconds(msg.measurement_stamp) or _seconds(msg.header.stamp)
+            (ms, mns), (hs, hns) = msg.measurement_stamp, msg.stamp
+            stamp_s = (ms + mns * 1e-9) or (hs + hns * 1e-9)
         except Exception as exc:  # noqa: BLE001 - never die on a bad message
             value, stamp_s = exc, -math.inf
         res = self.rig.command(value, self.guard_now())

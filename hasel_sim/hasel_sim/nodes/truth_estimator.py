@@ -32,7 +32,7 @@ from hasel_interfaces.msg import StateEstimate
 
 TRUTH_TOPIC = "/hasel/sim/ground_truth"
 ESTIMATE_TOPIC = "/hasel/state_estimate"
-QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)  # see sim_node
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # as MEASUREMENT_QOS
 #: The truth subscription keeps only the newest sample: a relay that fell behind (CPU)
 #: passes on the current state instead of a backlog of old ones, which the controller
 #: would turn into commands reacting to stale samples. (The EKF node, which must see
