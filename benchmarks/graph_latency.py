@@ -1,8 +1,11 @@
 """Benchmark: the simulated graph in real time -- rates, sense -> command latency, drops.
 
 Runs ``hasel_bringup/config/sim_graph.yaml`` (sim in real time, truth
-stand-in or the EKF, controller, recorder) for ``--seconds`` (default 30) of
-wall time, after a setpoint of 2 cm, and prints
+stand-in or the EKF, controller, recorder), sets a setpoint of 2 cm, waits
+until the controller reports mode ``running`` (its estimates arrive: discovery
+of a freshly started process took up to 3 s here) and 2 s more, then measures
+a window of ``--seconds`` (default 30) of wall time. Rates and latencies come
+from the messages stamped inside the window; it prints
 
 * the sim's achieved sensor rate and the controller's achieved command rate;
 * the sense -> command latency through the graph: VoltageCommand.header.stamp
@@ -30,13 +33,16 @@ latency chain sim -> estimator -> controller before the recorder, all before
 other work on the machine); ``--no-priorities`` runs them at the benchmark's
 own priority. The header line says which.
 
+``--pin`` pins the sim to CPU 0 and the other nodes to CPU 1 (a 2-core
+tuning; the graph description pins nothing).
+
 ``--executor events|single`` sets ``HASEL_EXECUTOR`` for every node
 (``hasel_driver.nodes.spin``; default: the environment's, else events).
 
 Ends with ``p99_latency_ms: X``.
 
     .venv/bin/python benchmarks/graph_latency.py [--seconds 30] [--estimator truth|hasel]
-        [--executor events|single] [--no-priorities]
+        [--executor events|single] [--no-priorities] [--pin]
 """
 from __future__ import annotations
 
@@ -52,6 +58,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+#: the measured window starts this long after the controller first reports "running"
+SETTLE_S = 2.0
 sys.path.insert(0, str(REPO / "tests"))
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -158,6 +166,9 @@ def main() -> int:
                     "the header line")
     ap.add_argument("--no-priorities", action="store_true",
                     help="ignore the nodes' nice values in the graph description")
+    ap.add_argument("--pin", action="store_true",
+                    help="pin the sim to CPU 0 and every other node to CPU 1 (the graph "
+                    "description itself pins nothing; docs/graph.md compares both)")
     args = ap.parse_args()
     from hasel_driver.nodes.spin import EXECUTOR_ENV, executor_kind
     if args.executor:
@@ -183,17 +194,21 @@ def main() -> int:
         if node.name == "estimator" and args.estimator == "hasel":
             node.exe, node.ready = "hasel_estimator", "READY"
             node.params = {"dt_s": 1.0 / args.sensor_rate_hz}
+        if args.pin:
+            node.cpus = "0" if node.name == "sim" else "1"
     runner = GraphRunner(graph, log_dir=tmp / "logs", echo=None, env=env,
                          priorities=not args.no_priorities)
     nice = ("priorities off" if args.no_priorities else "nice " + ", ".join(
-        f"{n.name} {n.nice}" for n in graph.nodes))
+        f"{n.name} {n.nice}" for n in graph.nodes)) + (
+        "; pinned: sim on CPU 0, the rest on CPU 1" if args.pin else "")
 
     import rclpy
     from rclpy.context import Context
 
     from hasel_interfaces.srv import SetTipPosition
 
-    print(f"graph_latency: {args.seconds:g} s real time, sensor {args.sensor_rate_hz:g} Hz, "
+    print(f"graph_latency: {args.seconds:g} s window of real time (from {SETTLE_S:g} s after the "
+          f"controller runs), sensor {args.sensor_rate_hz:g} Hz, "
           f"controller {args.control_rate_hz:g} Hz, estimator {args.estimator}, executor {kind}, "
           f"{nice}" + (f"; overrides {', '.join(args.set)}" if args.set else ""), flush=True)
     try:
@@ -210,11 +225,32 @@ def main() -> int:
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         ex.spin_until_future_complete(fut, timeout_sec=30)
+        # The window starts once the loop runs (the controller reports mode "running":
+        # the estimates reach it; discovery of a new process took up to 3 s here) plus
+        # SETTLE_S, so that it measures the steady graph, not its start-up.
+        from hasel_interfaces.msg import ControllerStatus
+        running = []
+        node.create_subscription(ControllerStatus, "/hasel/controller/status",
+                                 lambda m: running.append(1) if m.mode == "running" else None,
+                                 10)
+        deadline = time.monotonic() + 60.0
+        while not running and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        if not running:
+            print("graph_latency: FAILED: the controller never reported mode 'running'")
+            runner.stop()
+            return 1
+        settle_end = time.monotonic() + SETTLE_S
+        while time.monotonic() < settle_end:
+            ex.spin_once(timeout_sec=0.05)
+        ex.remove_node(node)          # nothing of the benchmark's runs during the window
+        t_start = time.time()
         procs = {c.spec.name: c.popen.pid for c in runner.children}
         procs["benchmark"] = os.getpid()
         cpu0, wall0 = {k: cpu_s(v) for k, v in procs.items()}, time.monotonic()
         why = runner.wait(timeout_s=args.seconds)
         cpu1, wall1 = {k: cpu_s(v) for k, v in procs.items()}, time.monotonic()
+        t_end = time.time()
         time.sleep(0.2)
         ex.shutdown()
         node.destroy_node()
@@ -228,10 +264,13 @@ def main() -> int:
 
     def t(st):
         return st.sec + st.nanosec * 1e-9
-    cmds = [m for _, m in bag["/hasel/voltage_command"] if t(m.measurement_stamp) > 0]
+    def inside(stamp):
+        return t_start <= t(stamp) <= t_end
+    cmds = [m for _, m in bag["/hasel/voltage_command"]
+            if t(m.measurement_stamp) > 0 and inside(m.measurement_stamp)]
     lat_ms = [(t(m.header.stamp) - t(m.measurement_stamp)) * 1e3 for m in cmds]
     cmd_t = [t(m.header.stamp) for m in cmds]
-    meas_t = [t(m.header.stamp) for _, m in bag["/hasel/measurement"]]
+    meas_t = [t(m.header.stamp) for _, m in bag["/hasel/measurement"] if inside(m.header.stamp)]
     span_c = cmd_t[-1] - cmd_t[0] if len(cmd_t) > 1 else float("nan")
     span_m = meas_t[-1] - meas_t[0] if len(meas_t) > 1 else float("nan")
     rate_c = (len(cmd_t) - 1) / span_c

@@ -72,11 +72,14 @@ SETPOINT_SERVICE = "/hasel/controller/set_tip_position"
 #: Reliable, keep-last 1000 (2 s at 500 Hz): a CPU-starved recorder loses nothing
 #: (see hasel_driver.nodes.rig_topics.MEASUREMENT_QOS).
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-#: The estimate subscription keeps only the newest estimate: a controller that fell
+#: The estimate subscription keeps the newest two estimates: a controller that fell
 #: behind acts on the latest state, not on a backlog of old ones (each of which would
-#: give a command that reacts to a stale sample). Reliable, so it matches the
-#: estimator's reliable publisher; the recorder has its own deep queue.
-ESTIMATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: give a command that reacts to a stale sample); two, not one, so that when both
+#: estimates of a period arrive while the law runs the period still gets its command
+#: (with one, the next period's estimate overwrote them: a third of the missed periods
+#: in benchmarks/graph_latency.py). Reliable, so it matches the estimator's reliable
+#: publisher; the recorder has its own deep queue.
+ESTIMATE_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
 
 GAIN_PARAMS = ("K_b_tilde", "K_tilde", "K_phi_tilde", "K_Q_tilde", "r55", "K_int",
                "integral_action")

@@ -33,11 +33,13 @@ from hasel_interfaces.msg import StateEstimate
 TRUTH_TOPIC = "/hasel/sim/ground_truth"
 ESTIMATE_TOPIC = "/hasel/state_estimate"
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # as MEASUREMENT_QOS
-#: The truth subscription keeps only the newest sample: a relay that fell behind (CPU)
+#: The truth subscription keeps the newest two samples: a relay that fell behind (CPU)
 #: passes on the current state instead of a backlog of old ones, which the controller
-#: would turn into commands reacting to stale samples. (The EKF node, which must see
-#: every measurement, keeps a deep queue.)
-TRUTH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: would turn into commands reacting to stale samples; two, not one, so that the pair
+#: a late sim tick sends back to back both pass (with one, the first was overwritten:
+#: about a third of the controller's missed periods in benchmarks/graph_latency.py).
+#: (The EKF node, which must see every measurement, keeps a deep queue.)
+TRUTH_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
 
 #: ``status`` of the sim's ground truth (hasel_sim.nodes.sim_node) and of the relayed estimate
 TRUTH_STATUS = "ground_truth"
