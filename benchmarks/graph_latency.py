@@ -28,10 +28,10 @@ from the messages stamped inside the window; it prints
   graph's p99 to the baseline's p99 (the echo process spins the same executor
   kind as the graph's nodes).
 
-The nodes run with the ``nice`` values of the graph description (the
-latency chain sim -> estimator -> controller before the recorder, all before
-other work on the machine); ``--no-priorities`` runs them at the benchmark's
-own priority. The header line says which.
+The nodes run with the ``nice`` and ``rt_priority`` values of the graph
+description (``sim_graph.yaml``: the latency chain sim -> estimator ->
+controller under SCHED_FIFO 20, where permitted); ``--no-priorities`` runs
+them at the benchmark's own priority. The header line says which.
 
 ``--pin`` pins the sim to CPU 0 and the other nodes to CPU 1 (a 2-core
 tuning; the graph description pins nothing).
@@ -179,7 +179,7 @@ def main() -> int:
     from ros_helpers import DomainLease, ros_env
 
     from hasel_bringup.graph_topics import DEFAULT_RECORDED
-    from hasel_bringup.runner import GraphDescription, GraphRunner
+    from hasel_bringup.runner import GraphDescription, GraphRunner, rt_allowed
 
     lease = DomainLease()
     env = ros_env(lease.domain_id, {"ROS_LOG_DIR": tempfile.mkdtemp(prefix="hasel-bench-"),
@@ -199,7 +199,10 @@ def main() -> int:
     runner = GraphRunner(graph, log_dir=tmp / "logs", echo=None, env=env,
                          priorities=not args.no_priorities)
     nice = ("priorities off" if args.no_priorities else "nice " + ", ".join(
-        f"{n.name} {n.nice}" for n in graph.nodes)) + (
+        f"{n.name} {n.nice}" for n in graph.nodes) + "; SCHED_FIFO " + (", ".join(
+            f"{n.name} {n.rt_priority}" for n in graph.nodes if n.rt_priority) or "none") + (
+        "" if all(rt_allowed(n.rt_priority) for n in graph.nodes if n.rt_priority)
+        else " (NOT PERMITTED here: normal scheduling)")) + (
         "; pinned: sim on CPU 0, the rest on CPU 1" if args.pin else "")
 
     import rclpy

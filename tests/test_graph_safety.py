@@ -100,9 +100,12 @@ def test_graph_rejects_bad_inputs_and_zeroes_without_controller(tmp_path, ros_en
                 if time.monotonic() - last_sent[0] > 1.0:
                     publish_bad()
                     last_sent[0] = time.monotonic()
-                return status and status[-1].rejected_commands >= 3
+                # both receivers: the commands can arrive while the estimates are lost
+                # (the controller's side of discovery is separate from the sim's)
+                return (status and status[-1].rejected_commands >= 3 and any(
+                    "rejected state estimate" in line for line in runner.output("controller")))
 
-            spin_until(bad_counted, "the sim counted the rejected commands")
+            spin_until(bad_counted, "the sim and the controller counted the rejected inputs")
             t_bad = _t(truth[-1].header.stamp)
             spin_until(lambda: _t(truth[-1].header.stamp) > t_bad + 0.05, "50 ms more sim time")
             ctl_log = "\n".join(runner.output("controller"))

@@ -3,7 +3,9 @@
 # call /hasel/output/arm once the rig is ready. Set daq_host for your DAQ:
 #   hasel_run hasel_bringup/config/rig_graph.yaml --set driver.daq_host=192.0.2.10
 # The estimator entry must be the real estimator (hasel_estimation): the
-# truth stand-in only works with the sim's ground truth.
+# truth stand-in only works with the sim's ground truth. The latency chain
+# (driver -> estimator -> controller) runs under SCHED_FIFO 20 where permitted,
+# as in sim_graph.yaml.
 name: rig_graph
 env:
   ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST
@@ -17,9 +19,12 @@ nodes:
   - name: driver
     exe: hasel_driver
     params_file: pkg://hasel_driver/config/driver.yaml
+    rt_priority: 20
   - name: estimator
     exe: hasel_estimator
+    rt_priority: 20
   - name: controller
     exe: hasel_controller
     params_file: pkg://hasel_control/config/controller.yaml
     ready: "hasel_controller READY"
+    rt_priority: 20

@@ -1,11 +1,15 @@
 # The simulated graph: sim + estimator + controller + recorder, as separate
 # processes.  hasel_run hasel_bringup/config/sim_graph.yaml
-# Real time by default. Faster than real time (lock-step, /clock, sim time):
-#   hasel_run hasel_bringup/config/sim_graph.yaml --set sim.real_time_factor=0.0
-# (use_sim_time is then needed everywhere: see sim_graph_fast.yaml).
-# Per-node `nice` and `cpus` (scheduling priority, CPU affinity) are available
-# (hasel_bringup.runner); none is set: on the shared 2-core machine they gave no
-# measurable gain in p99 latency (docs/graph.md, "Latency").
+# Real time. Faster than real time (lock-step, /clock, sim time): use
+#   hasel_run hasel_bringup/config/sim_graph_fast.yaml
+# (not --set sim.real_time_factor=0.0 here: lock-step runs as fast as it can, and
+# the sim would drop its SCHED_FIFO priority below).
+# The latency chain (sim -> estimator -> controller) runs under SCHED_FIFO
+# (rt_priority, hasel_bringup.runner), as a real-time control loop should: on the
+# shared 2-core machine it took the controller from 496-498 to 499.1-499.8 Hz and
+# the sense -> command p99 from 1.4-1.7 to 0.9-1.0 ms (docs/graph.md, "Latency").
+# Without the privilege the runner says so and runs the nodes normally. `nice`
+# and `cpus` are available too; none is set.
 name: sim_graph
 env:
   ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST
@@ -21,10 +25,12 @@ nodes:
     params_file: pkg://hasel_sim/config/sim.yaml
     clock_source: true
     ready: "hasel_sim READY"
+    rt_priority: 20
     ends_graph: true             # exits by itself only with duration_s > 0 (or on an error)
   - name: estimator              # STAND-IN until hasel_estimation has its node
     exe: truth_estimator
     ready: "truth_estimator READY"
+    rt_priority: 20
   - name: controller
     exe: hasel_controller
     params_file: pkg://hasel_control/config/controller.yaml
@@ -33,3 +39,4 @@ nodes:
     # (controller + recorder) cost latency (docs/graph.md, "Latency")
     params: {status_decimation: 10}
     ready: "hasel_controller READY"
+    rt_priority: 20

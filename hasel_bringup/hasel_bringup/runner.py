@@ -2,7 +2,7 @@
 
 ``launch`` does not exist in this environment, so this is a small stand-in::
 
-    hasel_run hasel_bringup/config/sim_graph.yaml [--set sim.real_time_factor=0.0]
+    hasel_run hasel_bringup/config/sim_graph.yaml      # or sim_graph_fast.yaml (lock-step)
               [--set recorder.bag_name=run1] [--log-dir out/logs]
 
 Every node is a separate process (its console script, with ``--ros-args``
@@ -41,6 +41,12 @@ Description format (see ``hasel_bringup/config/sim_graph.yaml``)::
                                    # and `nice` says so in its log)
         cpus: "0"                  # CPU affinity (taskset list, e.g. "0" or "0-1"); ignored
                                    # where taskset is missing or a CPU does not exist
+        rt_priority: 0             # 1..98: run under SCHED_FIFO at this priority (chrt -f),
+                                   # for the real-time latency chain; 0 = normal scheduling.
+                                   # Without the privilege (CAP_SYS_NICE or an rtprio
+                                   # limit) or chrt, the node runs normally and the runner
+                                   # says so. Never for a lock-step (as fast as possible)
+                                   # node: a busy SCHED_FIFO process starves its core.
 """
 from __future__ import annotations
 
@@ -63,7 +69,8 @@ __all__ = ["GraphDescription", "GraphError", "GraphRunner", "NodeSpec", "main",
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _NODE_KEYS = {"name", "exe", "params_file", "params", "args", "clock_source", "ready",
-              "ready_timeout_s", "ends_graph", "stop_last", "env", "nice", "cpus"}
+              "ready_timeout_s", "ends_graph", "stop_last", "env", "nice", "cpus",
+              "rt_priority"}
 _GRAPH_KEYS = {"name", "env", "use_sim_time", "nodes", "stop_timeout_s", "description"}
 
 
@@ -75,6 +82,25 @@ def _cpus_exist(cpus: str) -> bool:
         lo, _, hi = part.partition("-")
         want.update(range(int(lo), int(hi or lo) + 1))
     return bool(allowed) and want <= allowed
+
+
+_RT_ALLOWED: dict = {}
+
+
+def rt_allowed(priority: int) -> bool:
+    """Whether this process may start a child under SCHED_FIFO at ``priority`` (tried
+    once with ``chrt -f <priority> true``; cached)."""
+    if priority not in _RT_ALLOWED:
+        chrt = shutil.which("chrt")
+        ok = False
+        if chrt:
+            try:
+                ok = subprocess.run([chrt, "-f", str(priority), "true"], capture_output=True,
+                                    timeout=10).returncode == 0
+            except (OSError, subprocess.SubprocessError):
+                ok = False
+        _RT_ALLOWED[priority] = ok
+    return _RT_ALLOWED[priority]
 
 
 class GraphError(RuntimeError):
@@ -124,6 +150,7 @@ class NodeSpec:
     env: dict = field(default_factory=dict)
     nice: int = 0
     cpus: str = ""
+    rt_priority: int = 0
 
     def argv(self, base_dir: Path, use_sim_time: bool, priorities: bool = True) -> list:
         exe = self.exe
@@ -147,6 +174,12 @@ class NodeSpec:
                              f"'0-1,3', got {self.cpus!r}")
         if priorities and cpus and shutil.which("taskset") and _cpus_exist(cpus):
             prefix += ["taskset", "-c", cpus]
+        rt = self.rt_priority
+        if isinstance(rt, bool) or not isinstance(rt, int) or not 0 <= rt <= 98:
+            raise GraphError(f"node {self.name!r}: rt_priority must be an integer in 0..98 "
+                             f"(0 = normal scheduling), got {rt!r}")
+        if priorities and rt and rt_allowed(rt):
+            prefix += [shutil.which("chrt"), "-f", str(rt)]
         argv = [*prefix, found, *map(str, self.args), "--ros-args"]
         if self.params_file:
             argv += ["--params-file", str(resolve_path(self.params_file, base_dir))]
@@ -307,6 +340,10 @@ class GraphRunner:
                 env.setdefault("PYTHONUNBUFFERED", "1")
                 argv = spec.argv(self.graph.base_dir, self.graph.use_sim_time,
                                  priorities=self.priorities)
+                if self.priorities and spec.rt_priority and not rt_allowed(spec.rt_priority):
+                    self._say(f"{spec.name}: SCHED_FIFO {spec.rt_priority} is not permitted "
+                              "here (needs chrt and CAP_SYS_NICE or an rtprio limit); it runs "
+                              "at normal priority")
                 self._say(f"start {spec.name}: {' '.join(argv)}")
                 child = _Child(spec, argv, env, self.log_dir, self.echo)
                 self.children.append(child)

@@ -3,6 +3,8 @@ ends the graph with its name, and stop() ends every child. Also: the nodes'
 declared defaults equal their params files."""
 import math
 import os
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -46,7 +48,6 @@ def test_overrides_and_argv():
 
 
 def test_nice_prefixes_argv_and_is_validated():
-    import shutil
     spec = NodeSpec(name="a", exe="python3", nice=-5)
     argv = spec.argv(Path("."), False)
     if shutil.which("nice"):
@@ -65,6 +66,35 @@ def test_nice_prefixes_argv_and_is_validated():
     assert far[0].endswith("python3")          # a CPU this machine lacks: ignored
     with pytest.raises(GraphError, match="cpus"):
         NodeSpec(name="a", exe="python3", cpus="zero").argv(Path("."), False)
+
+
+def test_rt_priority_prefixes_chrt_only_where_permitted_and_is_validated(monkeypatch):
+    from hasel_bringup import runner as runner_mod
+    spec = NodeSpec(name="a", exe="python3", rt_priority=20)
+    monkeypatch.setitem(runner_mod._RT_ALLOWED, 20, True)
+    if shutil.which("chrt"):
+        argv = spec.argv(Path("."), False)
+        assert argv[0].endswith("chrt") and argv[1:3] == ["-f", "20"]
+        assert argv[3].endswith("python3")
+    monkeypatch.setitem(runner_mod._RT_ALLOWED, 20, False)   # no privilege: runs normally
+    assert spec.argv(Path("."), False)[0].endswith("python3")
+    assert spec.argv(Path("."), False, priorities=False)[0].endswith("python3")
+    for bad in (-1, 99, 1.5, True, "10"):
+        with pytest.raises(GraphError, match="rt_priority"):
+            NodeSpec(name="a", exe="python3", rt_priority=bad).argv(Path("."), False)
+
+
+@pytest.mark.skipif(not shutil.which("chrt"), reason="needs chrt")
+def test_an_rt_node_really_runs_under_sched_fifo():
+    from hasel_bringup.runner import rt_allowed
+    if not rt_allowed(5):
+        pytest.skip("SCHED_FIFO is not permitted on this machine")
+    argv = NodeSpec(name="a", exe="python3", rt_priority=5,
+                    args=["-c", "import os; print(os.sched_getscheduler(0), "
+                          "os.sched_getparam(0).sched_priority)"]).argv(Path("."), False)
+    argv = argv[:argv.index("--ros-args")]
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=30, check=True).stdout
+    assert out.split() == [str(os.SCHED_FIFO), "5"]
 
 
 def _graph(tmp_path, nodes):

@@ -43,6 +43,7 @@ Run::
 from __future__ import annotations
 
 import math
+import os
 import sys
 import threading
 import time
@@ -551,6 +552,20 @@ class SimNode(Node):
                                f"wall ({self.rig.time_s / max(wall, 1e-9):.2f} x real time)")
 
 
+def _drop_realtime_scheduling() -> bool:
+    """Put every thread of this process back on SCHED_OTHER if it runs under a real-time
+    policy; True if it did."""
+    if not hasattr(os, "sched_getscheduler") or \
+            os.sched_getscheduler(0) not in (os.SCHED_FIFO, os.SCHED_RR):
+        return False
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass   # a thread that just ended
+    return True
+
+
 def main(args=None) -> int:
     rclpy.init(args=args)
     node, executor = start_node(SimNode, "hasel_sim")
@@ -558,6 +573,10 @@ def main(args=None) -> int:
         return 1
     rc = 0
     node.get_logger().info(f"executor: {executor_name(executor)}")
+    if node.lockstep and _drop_realtime_scheduling():
+        node.get_logger().warning("lock-step runs as fast as it can: SCHED_FIFO/RR dropped to "
+                                  "normal scheduling (a busy real-time process starves its "
+                                  "core); rt_priority is for the real-time graph")
     print("hasel_sim READY", flush=True)
     try:
         if node.lockstep:
