@@ -272,7 +272,11 @@ def main() -> int:
     cmds = [m for _, m in bag["/hasel/voltage_command"]
             if t(m.measurement_stamp) > 0 and inside(m.measurement_stamp)]
     lat_ms = [(t(m.header.stamp) - t(m.measurement_stamp)) * 1e3 for m in cmds]
-    cmd_t = [t(m.header.stamp) for m in cmds]
+    # the rate counts the commands computed inside the window (header stamps), the
+    # latency the commands reacting to samples taken inside it (measurement stamps);
+    # the rate's commands are selected and spanned by the same stamp
+    cmd_t = sorted(t(m.header.stamp) for _, m in bag["/hasel/voltage_command"]
+                   if t(m.measurement_stamp) > 0 and inside(m.header.stamp))
     meas_t = [t(m.header.stamp) for _, m in bag["/hasel/measurement"] if inside(m.header.stamp)]
     span_c = cmd_t[-1] - cmd_t[0] if len(cmd_t) > 1 else float("nan")
     span_m = meas_t[-1] - meas_t[0] if len(meas_t) > 1 else float("nan")
@@ -293,9 +297,10 @@ def main() -> int:
     recorded = sum(len(bag.get(k, [])) for k in counted)
     base = baseline_hop_ms(env)
     lease.release()
-    print(f"sim achieved sensor rate: {rate_m:.1f} Hz (target {args.sensor_rate_hz:g})")
-    print(f"controller achieved rate: {rate_c:.1f} Hz (target {args.control_rate_hz:g}); "
-          f"{len(cmds)} commands with a measurement stamp")
+    print(f"sim achieved sensor rate: {rate_m:.2f} Hz (target {args.sensor_rate_hz:g})")
+    print(f"controller achieved rate: {rate_c:.2f} Hz (target {args.control_rate_hz:g}): "
+          f"{len(cmd_t)} commands computed in the {t_end - t_start:.2f} s window; latency "
+          f"over the {len(cmds)} reacting to samples taken in it")
     print(f"sense->command latency: median {statistics.median(lat_ms):.3f} ms, "
           f"p99 {pct(lat_ms, 99):.3f} ms, max {max(lat_ms):.3f} ms")
     print(f"baseline (1 hop pub->echo between two processes, same run): median "
