@@ -27,7 +27,8 @@ nodes:
     ready: "hasel_sim READY"
     rt_priority: 20
     ends_graph: true             # exits by itself only with duration_s > 0 (or on an error)
-  - name: estimator              # STAND-IN until hasel_estimation has its node
+  - name: estimator              # the truth stand-in (controller on the true state); the EKF is
+                                 # exe hasel_estimator (graph_latency.py --estimator hasel)
     exe: truth_estimator
     ready: "truth_estimator READY"
     rt_priority: 20

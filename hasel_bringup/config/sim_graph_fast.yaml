@@ -31,7 +31,8 @@ nodes:
     clock_source: true
     ready: "hasel_sim READY"
     ends_graph: true             # exits by itself only with duration_s > 0 (or on an error)
-  - name: estimator              # STAND-IN until hasel_estimation has its node
+  - name: estimator              # the truth stand-in (controller on the true state); the EKF is
+                                 # exe hasel_estimator (tests/test_estimation_graph.py runs it)
     exe: truth_estimator
     ready: "truth_estimator READY"
   - name: controller
