@@ -108,7 +108,7 @@ class BagWriter:
         self._q.put((topic, int(timestamp_ns), data))
 
     def put_many(self, items) -> None:
-        """Queue a batch of ``(topic, timestamp_ns, data)`` (one queue item)."""
+        """Queue a batch of ``(topic, timestamp_ns: int, data)`` (one queue item)."""
         if self._closed:
             return
         received = self.stats.received
@@ -123,7 +123,7 @@ class BagWriter:
                 return
             for topic, ts, data in (item if isinstance(item, list) else (item,)):
                 try:
-                    self._writer.write(self._conns[topic], int(ts), data)
+                    self._writer.write(self._conns[topic], ts, data)
                     self.stats.written[topic] += 1
                 except Exception:  # noqa: BLE001 - counted, reported at close
                     self.stats.errors += 1

@@ -299,8 +299,8 @@ class GraphRunner:
     env : dict, optional
         Base environment (default ``os.environ``).
     priorities : bool
-        Apply the nodes' ``nice`` values (default); False runs every node at
-        the runner's own priority.
+        Apply the nodes' ``nice``, ``cpus`` and ``rt_priority`` (default); False
+        runs every node at the runner's own priority, on any CPU.
     """
 
     def __init__(self, graph: GraphDescription, log_dir=None, echo=print, env=None,

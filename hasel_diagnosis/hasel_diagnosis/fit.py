@@ -231,12 +231,10 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
                      success=bool(best.success), message=str(best.message))
 
 
-def _stage1_from(data, base, start, candidate, stage1_nfev):
-    """Steps 1-2 of :func:`fit_candidate` from one start: base parameters ``base`` with the
-    free ones at ``start`` (a dict, or {} for base's own values), held; the grid scan and
-    the fit of the candidate's own parameters. None if no grid point simulates."""
+def _stage1_from(data, held, candidate, stage1_nfev):
+    """Steps 1-2 of :func:`fit_candidate` with the base parameters ``held``: the grid scan
+    and the fit of the candidate's own parameters. None if no grid point simulates."""
     y, est = data.y_fit, data.est
-    held = base.replace(**start) if start else base
     model = CandidateModel(data, held, candidate, free=())
     specs = model.cls.PARAMS
     best_pt, best_sse = None, np.inf
@@ -275,7 +273,7 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
         starts.append(nominal)
     best, nfev = None, 0
     for base in starts:
-        out = _stage1_from(data, base, {}, candidate, stage1_nfev)
+        out = _stage1_from(data, base, candidate, stage1_nfev)
         if out is None:
             continue
         nfev += out[1].nfev

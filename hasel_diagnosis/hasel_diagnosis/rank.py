@@ -29,6 +29,8 @@ Rules (all must hold to name a cause; thresholds and reasons):
 """
 from __future__ import annotations
 
+import math
+
 MIN_POWER_REDUCTION = 0.30
 MIN_GAIN_PP = 0.3
 MIN_GAIN_FLOOR_PP = 0.1
@@ -41,7 +43,7 @@ def min_gain_pp(fit_baseline_pct: float, noise_floor_pct: float | None) -> float
     """The gain a cause must bring (rule 2): MIN_GAIN_PP, or HEADROOM_SHARE of the
     headroom between the baseline and the noise floor if that is less, never below
     MIN_GAIN_FLOOR_PP."""
-    if noise_floor_pct is None or not noise_floor_pct == noise_floor_pct:
+    if noise_floor_pct is None or math.isnan(noise_floor_pct):
         return MIN_GAIN_PP
     headroom = max(noise_floor_pct - fit_baseline_pct, 0.0)
     return max(MIN_GAIN_FLOOR_PP, min(MIN_GAIN_PP, HEADROOM_SHARE * headroom))

@@ -97,9 +97,9 @@ class EquilibriumSolver:
 
         ``allow_negative``: accept joints bent backwards (theta < 0), where nothing
         zips. Only for guesses on the branch from rest (a simulation from rest,
-        :meth:`_simulated`, or an earlier such solution): in a long hanging chain the base joints bend backwards
-        under the weight of the curled links beyond them (n >= 32 with the default
-        links). Elsewhere a theta < 0 root at U != 0 is spurious.
+        :meth:`_simulated`, or an earlier such solution): in a long hanging chain the
+        base joints bend backwards under the weight of the curled links beyond them
+        (n >= 32 with the default links). Elsewhere a theta < 0 root at U != 0 is spurious.
         """
         guess = np.asarray(guess, float)
         tol = 1e-10 * max(1.0, float(np.max(self.model.params.K_b)))

@@ -150,7 +150,6 @@ class RecorderNode(Node):
                                                   self._check_ready, clock=wall)
         if self.p["report_period_s"] > 0:
             self.create_timer(self.p["report_period_s"], self._report, clock=wall)
-        self.takes = 0
         #: batched mode: messages lost between a publisher and this recorder, per topic:
         #: gaps in the publisher's sequence numbers after the first message taken
         #: (topics with more than one publisher are not counted: gaps_unknown)
@@ -160,8 +159,8 @@ class RecorderNode(Node):
         if self.batched:
             self.create_timer(self.p["take_period_s"], self.take_waiting, clock=wall)
         self.get_logger().info(
-            f"taking {'in batches every ' + format(self.p['take_period_s'] * 1e3, 'g') + ' ms'}"
-            if self.batched else "taking with a callback per message")
+            f"taking in batches every {self.p['take_period_s'] * 1e3:g} ms" if self.batched
+            else "taking with a callback per message")
 
     def unmatched(self) -> list:
         """Required topics without a matched publisher."""
@@ -216,7 +215,6 @@ class RecorderNode(Node):
                         last_seq[topic] = seq
         if batch:
             self.writer.put_many(batch)
-        self.takes += 1
         return len(batch)
 
     def _report(self) -> None:

@@ -55,7 +55,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hasel_driver.nodes.output_params import descriptor
 from hasel_driver.nodes.spin import executor_name, spin, start_node
-from hasel_driver.nodes.wire import WireError, read_state_estimate
+from hasel_driver.nodes.wire import WireError, read_state_estimate, stamp_seconds
 from hasel_interfaces.msg import ControllerStatus, StateEstimate, VoltageCommand
 from hasel_interfaces.srv import SetTipPosition
 from hasel_model import HaselModel, HaselParameters
@@ -289,7 +289,7 @@ class ControllerNode(Node):
         self._invalid_reason = ""
         self._x = x
         self._est_msg = msg
-        self._est_stamp_s = msg.stamp[0] + msg.stamp[1] * 1e-9
+        self._est_stamp_s = stamp_seconds(msg.stamp)
         if self.p["trigger"] == "estimate":
             # Decimate on the period grid of the stamps (k * period), so that commands
             # line up with the sim's lock-step period and with a steady sensor rate.

@@ -38,9 +38,9 @@ from __future__ import annotations
 
 import gc
 import os
-import sys
-
 import signal
+import sys
+import threading
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -98,7 +98,6 @@ stop_signal = None
 def install_shutdown_handler(context) -> bool:
     """On SIGINT/SIGTERM shut ``context`` down (only from the main thread; returns
     whether it was installed)."""
-    import threading
     if threading.current_thread() is not threading.main_thread():
         return False
 

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["WireError", "CdrReader", "StateEstimateFields", "VoltageCommandFields",
-           "read_state_estimate", "read_voltage_command"]
+           "read_state_estimate", "read_voltage_command", "stamp_seconds"]
 
 
 class WireError(ValueError):
@@ -111,6 +111,11 @@ class CdrReader:
     def header(self) -> tuple:
         """A std_msgs/Header: ((sec, nanosec), frame_id)."""
         return self.time(), self.string()
+
+
+def stamp_seconds(stamp: tuple) -> float:
+    """A (sec, nanosec) stamp of the readers below in seconds."""
+    return stamp[0] + stamp[1] * 1e-9
 
 
 class StateEstimateFields(NamedTuple):

@@ -280,16 +280,14 @@ class FastSimulator:
     def derivative(self, x, voltage_v: float, d_u: float = 0.0):
         """(dx/dt (5, n), aux (5, n) = node voltage, capacitor voltage, ga, l_p, C)."""
         out = np.empty((5, self.n))
-        aux = np.empty((kernel.AUX_ROWS, self.n))
-        kernel.rhs(self.check_state(x), float(voltage_v), float(d_u), self.B, self.E, self.g,
-                   self.CT, self.LPT, self.DLT, out, aux)
-        return out, aux
+        return out, self._aux(self.check_state(x), voltage_v, d_u, out)
 
-    def _aux(self, x, voltage_v: float) -> np.ndarray:
-        """The aux rows of :meth:`derivative` for a state already checked."""
+    def _aux(self, x, voltage_v: float, d_u: float = 0.0, out=None) -> np.ndarray:
+        """The aux rows of :meth:`derivative` for a state already checked (the
+        derivative into ``out``, default a scratch array)."""
         aux = np.empty((kernel.AUX_ROWS, self.n))
-        kernel.rhs(x, float(voltage_v), 0.0, self.B, self.E, self.g, self.CT, self.LPT,
-                   self.DLT, self._scratch_f, aux)
+        kernel.rhs(x, float(voltage_v), float(d_u), self.B, self.E, self.g, self.CT, self.LPT,
+                   self.DLT, self._scratch_f if out is None else out, aux)
         return aux
 
     def observe(self, states, voltage_v) -> np.ndarray:

@@ -69,7 +69,7 @@ from .ready import READY_QOS
 from .ros_params import declare_table
 
 from hasel_driver.nodes.spin import executor_name, spin, start_node
-from hasel_driver.nodes.wire import read_voltage_command
+from hasel_driver.nodes.wire import read_voltage_command, stamp_seconds
 from hasel_driver.nodes.rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC,  # noqa: F401
                                           ESTOP_SERVICE, MEASUREMENT_QOS, MEASUREMENT_TOPIC,
                                           RESET_SERVICE, STATUS_QOS, STATUS_TOPIC)
@@ -274,11 +274,16 @@ class SimNode(Node):
         return time.monotonic() - self._t0_mono
 
     def _stamp_now(self, header, t_sim: float) -> None:
-        if self.sim_stamps:
-            _stamp(header.stamp, t_sim)
-        else:
-            header.stamp = self.get_clock().now().to_msg()
+        self._set_stamp(header.stamp, t_sim)
         header.frame_id = self.p["frame_id"]
+
+    def _set_stamp(self, stamp, t_sim: float) -> None:
+        """``stamp`` (in place) = sim time ``t_sim``, or the ROS clock in plain real time."""
+        if self.sim_stamps:
+            _stamp(stamp, t_sim)
+        else:
+            stamp.sec, stamp.nanosec = divmod(self.get_clock().now().nanoseconds,
+                                              1_000_000_000)
 
     def _publish_clock(self, t_s: float) -> None:
         c = Clock()
@@ -314,8 +319,7 @@ class SimNode(Node):
             value = msg.voltage_v
             # lock-step: the command answers sim time t if it reacts to the measurement
             # taken at t (or, without a measurement stamp, was computed at t)
-            (ms, mns), (hs, hns) = msg.measurement_stamp, msg.stamp
-            stamp_s = (ms + mns * 1e-9) or (hs + hns * 1e-9)
+            stamp_s = stamp_seconds(msg.measurement_stamp) or stamp_seconds(msg.stamp)
         except Exception as exc:  # noqa: BLE001 - never die on a bad message
             value, stamp_s = exc, -math.inf
         res = self.rig.command(value, self.guard_now())
@@ -389,11 +393,7 @@ class SimNode(Node):
         # One message object per topic, refilled every tick (publish serialises at
         # once): saves building two messages and their headers 1000 times a second.
         m, g = self._meas_msg, self._truth_msg
-        if self.sim_stamps:
-            _stamp(m.header.stamp, t)
-        else:
-            ns = self.get_clock().now().nanoseconds
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        self._set_stamp(m.header.stamp, t)
         m.tip_m = float(r.reading.tip_m)
         m.tip_valid = r.reading.tip_valid
         m.voltage_v = float(r.reading.voltage_v)
