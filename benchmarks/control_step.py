@@ -13,8 +13,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
 from hasel_control import Gains, IdaPbcController
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
 
 
 def best_us(fn, reps=2000, rounds=5):

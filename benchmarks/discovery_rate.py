@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from hidden_effects import EFFECTS, generate  # noqa: E402
+from hidden_effects import EFFECTS, generate
 
-from hasel_diagnosis.data import Record  # noqa: E402
-from hasel_model import HaselParameters  # noqa: E402
+from hasel_diagnosis.data import Record
+from hasel_model import HaselParameters
 
 BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
 P0 = HaselParameters.default(n=4)

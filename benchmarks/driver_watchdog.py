@@ -109,7 +109,7 @@ def main() -> int:
                     raise RuntimeError(f"trial {trial}: output {reached} V never reached "
                                        f"{args.volts} V")
 
-                def zero_after():
+                def zero_after(t_last=t_last):
                     return next((w for w in emu.writes() if w.t_s > t_last and w.voltage_v == 0.0),
                                 None)
                 spin_until(lambda: zero_after() is not None, 2.0, "0 V at the DAC")

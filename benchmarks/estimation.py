@@ -31,18 +31,16 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # see docs/estimation.md, "Cost"
 
-import argparse  # noqa: E402
-import math  # noqa: E402
-import time  # noqa: E402
+import argparse
+import time
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from hasel_control import Gains, IdaPbcController  # noqa: E402
-from hasel_control.closed_loop import step_metrics  # noqa: E402
-from hasel_model import (FittedDiscreteGradient, HaselModel, HaselParameters,  # noqa: E402
-                         inputs)
-from hasel_estimation.config import EstimatorConfig  # noqa: E402
-from hasel_estimation.ekf import HaselEKF  # noqa: E402
+from hasel_control import Gains, IdaPbcController
+from hasel_control.closed_loop import step_metrics
+from hasel_estimation.config import EstimatorConfig
+from hasel_estimation.ekf import HaselEKF
+from hasel_model import FittedDiscreteGradient, HaselModel, HaselParameters, inputs
 
 H_STAR = 0.02
 DU = (-0.04, 3.0, 5.0)
@@ -216,7 +214,8 @@ def main():
         res[name] = r
         print(f"fig7_{name}: settling_2pct_s={st['settling_time_s']:.3f}, "
               f"overshoot_pct={st['overshoot_pct']:.2f}, rms_tip_error_disturbances_mm={1e3 * r:.4f}, "
-              f"max_tip_error_in_d_u_mm={1e3 * np.max(np.abs(tip_[(T_ >= DU[1]) & (T_ < DU[2])] - H_STAR)):.3f}, "
+              f"max_tip_error_in_d_u_mm="
+              f"{1e3 * np.max(np.abs(tip_[(T_ >= DU[1]) & (T_ < DU[2])] - H_STAR)):.3f}, "
               f"max_abs_U_v={np.max(np.abs(U_)):.0f}")
     e = errors(model, Te, X_e, E_e, 0.5)
     print("fig7_estimator_rms_after_0.5s: " + ", ".join(f"{k}={v:.4g}" for k, v in e.items()))

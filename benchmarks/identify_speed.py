@@ -17,10 +17,10 @@ import sys
 import time
 
 import numpy as np
-from hasel_model import HaselModel, HaselParameters
 
 from hasel_identification import FitSpec, identify, simulate_tip
 from hasel_identification.synthetic import excitation, synthetic_dataset
+from hasel_model import HaselModel, HaselParameters
 
 
 def main(argv=None) -> int:

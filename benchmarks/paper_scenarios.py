@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs
 from hasel_control import Gains, IdaPbcController
 from hasel_control.closed_loop import run_closed_loop, step_metrics
 from hasel_control.linearise import closed_loop_eigenvalues
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs
 
 OUT = Path(__file__).resolve().parent / "out"
 H_STAR = 0.02
@@ -101,7 +101,7 @@ def run_job(job):
     if job.get("metrics") == "sequence":
         segs = []
         sps = list(job["setpoints"]) + [(job["duration_s"], None)]
-        for (ta, h), (tb, _) in zip(sps[:-1], sps[1:]):
+        for (ta, h), (tb, _) in zip(sps[:-1], sps[1:], strict=False):
             sel = res.window(tb - 0.2, tb)
             segs.append({"t_s": ta, "setpoint_m": h,
                          "end_error_m": float(np.max(np.abs(h - res.tip_m[sel])))})
@@ -258,7 +258,7 @@ def build_report(R, kbs, eig, u_star, u_hold, hmax, args):
                       f"{_s(r['settling_time_s'])} | {r['overshoot_pct']:.1f} | {_mm(r['final_error_m'])} | "
                       f"{r['max_abs_u_v']:.0f} | {100 * r['saturated_fraction']:.1f} % |")
         fin = [t if not math.isnan(t) else math.inf for t in ts]
-        mono[rn] = all(b < a or (math.isinf(a) and math.isinf(b)) for a, b in zip(fin[:-1], fin[1:]))
+        mono[rn] = all(b < a or (math.isinf(a) and math.isinf(b)) for a, b in zip(fin[:-1], fin[1:], strict=False))
     md += ["", "Settling time decreasing with K~_b over the sweep: " +
            ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in mono.items()), ""]
     md += ["## Fig. 7: d_u = -0.04 N*m (3-5 s), d_a = -30 V (7-9 s)", "",
@@ -282,7 +282,7 @@ def build_report(R, kbs, eig, u_star, u_hold, hmax, args):
     pia, pno = R["fig7 paper IA=True 1kHz"], R["fig7 paper IA=False 1kHz"]
     ia_both = rejects(pia) and not rejects(pno)
     u_ok = pia["max_abs_u_v"] <= 10e3 and pia["max_abs_u_unsat_v"] <= 10e3
-    nia, nno = R["fig7 node IA=True 1kHz"], R["fig7 node IA=False 1kHz"]
+    nia = R["fig7 node IA=True 1kHz"]
     md += ["## Eigenvalues of the linearised closed loop at 2 cm", "",
            "Continuous: the law evaluated continuously. Sampled: ZOH, one-period map; "
            "'dominant' = slowest mode apart from the n inductor (drift) modes at about -r_L/L = -0.13 1/s, "
@@ -300,7 +300,7 @@ def build_report(R, kbs, eig, u_star, u_hold, hmax, args):
            "| from t (s) | setpoint (cm) | max abs error over the last 0.2 s (mm) |", "|---|---|---|"]
     for s in seqr["segments"]:
         md.append(f"| {s['t_s']:.1f} | {s['setpoint_m'] * 100:.3f} | {_mm(s['end_error_m'])} |")
-    md += [f"", f"max abs U {seqr['max_abs_u_v']:.0f} V, saturated {100 * seqr['saturated_fraction']:.1f} % of samples.", "",
+    md += ["", f"max abs U {seqr['max_abs_u_v']:.0f} V, saturated {100 * seqr['saturated_fraction']:.1f} % of samples.", "",
            "## Plant parameters off by 10 % (node-rate gains, IA, 1 kHz, Fig. 7 disturbances)", "",
            "| plant change | before (mm) | d_u end (mm) | after d_u (mm) | d_a end (mm) | after d_a (mm) | max abs U (V) |",
            "|---|---|---|---|---|---|---|"]
@@ -337,7 +337,7 @@ def plots(R, kbs):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(1, 3, figsize=(12, 3.4), sharey=True)
-    for ax, rn in zip(axs, ("1kHz", "500Hz", "cont")):
+    for ax, rn in zip(axs, ("1kHz", "500Hz", "cont"), strict=False):
         for kb in kbs:
             r = R.get(f"fig6 Kb={kb:g} {rn}")
             if r is None:

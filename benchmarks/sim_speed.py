@@ -18,11 +18,11 @@ import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs, simulate  # noqa: E402
-from hasel_model.fast import FastSimulator  # noqa: E402
-from hasel_model.integrators.reference import solve_reference  # noqa: E402
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs, simulate
+from hasel_model.fast import FastSimulator
+from hasel_model.integrators.reference import solve_reference
 
 
 def ours(model, t, U):

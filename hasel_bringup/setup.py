@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="hasel maintainers",
     maintainer_email="maintainers@users.noreply.github.com",
-    description="Process runner for hasel graph YAML descriptions, the MCAP recorder node and the graph configurations.",
+    description=("Process runner for hasel graph YAML descriptions, the MCAP recorder node "
+                 "and the graph configurations."),
     license="Apache-2.0",
     entry_points={
         # Each node is its own executable: "<exe> = hasel_bringup.nodes.<module>:main".

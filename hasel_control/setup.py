@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="hasel maintainers",
     maintainer_email="maintainers@users.noreply.github.com",
-    description="IDA-PBC controller with integral action for a curling HASEL actuator: rclpy-free core and the controller node.",
+    description=("IDA-PBC controller with integral action for a curling HASEL actuator: "
+                 "rclpy-free core and the controller node."),
     license="Apache-2.0",
     entry_points={
         # Each node is its own executable: "<exe> = hasel_control.nodes.<module>:main".

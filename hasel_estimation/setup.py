@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="hasel maintainers",
     maintainer_email="maintainers@users.noreply.github.com",
-    description="Port-Hamiltonian state estimator for a curling HASEL actuator: rclpy-free core and the estimator node.",
+    description=("Port-Hamiltonian state estimator for a curling HASEL actuator: "
+                 "rclpy-free core and the estimator node."),
     license="Apache-2.0",
     entry_points={
         # Each node is its own executable: "<exe> = hasel_estimation.nodes.<module>:main".

@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="hasel maintainers",
     maintainer_email="maintainers@users.noreply.github.com",
-    description="Simulated HASEL plant node with a sensor model (noise, quantisation, latency); publishes what the real rig driver publishes.",
+    description=("Simulated HASEL plant node with a sensor model (noise, quantisation, latency); "
+                 "publishes what the real rig driver publishes."),
     license="Apache-2.0",
     entry_points={
         # Each node is its own executable: "<exe> = hasel_sim.nodes.<module>:main".

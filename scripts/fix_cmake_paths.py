@@ -22,7 +22,8 @@ PY_INCLUDE = sysconfig.get_paths()["include"]
 NP_INCLUDE = numpy.get_include()
 
 # Wheel build machine paths (manylinux layout), any CPython version.
-NUMPY_RE = re.compile(r"/opt/python/cp3\d+-cp3\d+t?/lib/python3\.\d+t?/site-packages/numpy/(?:_core|core)/include")
+NUMPY_RE = re.compile(
+    r"/opt/python/cp3\d+-cp3\d+t?/lib/python3\.\d+t?/site-packages/numpy/(?:_core|core)/include")
 PYINC_RE = re.compile(r"/opt/python/cp3\d+-cp3\d+t?/include/python3\.\d+t?")
 
 
@@ -46,7 +47,8 @@ def main() -> int:
             changed += 1
     left = [p for p in glob.glob(os.path.join(prefix, "share", "*", "cmake", "*.cmake"))
             if "/opt/python/" in open(p, encoding="utf-8").read()]
-    print(f"fix_cmake_paths: rewrote {changed} file(s); python include {PY_INCLUDE}; numpy include {NP_INCLUDE}")
+    print(f"fix_cmake_paths: rewrote {changed} file(s); python include {PY_INCLUDE}; "
+          f"numpy include {NP_INCLUDE}")
     if left:
         print("fix_cmake_paths: wheel build paths still present in:\n  " + "\n  ".join(left), file=sys.stderr)
         return 1

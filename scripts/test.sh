@@ -50,6 +50,9 @@ if [[ "$WORKERS" =~ ^[0-9]+$ ]] && ((WORKERS > 1)); then
     PAR=(-n "$WORKERS" --dist loadfile)
 fi
 
+echo "==> [test] ruff check (configuration: pyproject.toml)"
+"$ROOT/.venv/bin/ruff" check "$ROOT"
+
 echo "==> [test] pytest ${PAR[*]} (per-test timeout ${HASEL_TEST_TIMEOUT:-180} s)"
 set +e
 "$ROOT/.venv/bin/python" -m pytest "${PAR[@]}" --timeout="${HASEL_TEST_TIMEOUT:-180}" \

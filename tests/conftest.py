@@ -10,8 +10,8 @@
 from __future__ import annotations
 
 import pytest
-
-from ros_helpers import DomainLease, launch_executable, launch_python, ros_env as _ros_env
+from ros_helpers import DomainLease, launch_executable, launch_python
+from ros_helpers import ros_env as _ros_env
 
 
 @pytest.fixture

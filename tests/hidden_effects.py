@@ -67,7 +67,7 @@ class TruthPlant:
     def __init__(self, P: HaselParameters, kind=None, effect=None):
         self.P, self.kind, self.e = P, kind, dict(effect or {})
         self.geo = GeometryModel(P)
-        n = self.n = P.n
+        self.n = P.n
         m = P.m
         beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
         self.grav = P.g * P.link_length * (0.5 * m + beyond)
@@ -166,7 +166,7 @@ def generate(kind=None, effect=None, seed=0, duration_s=45.0, dt_s=1e-3, noise_m
     x = plant.rest()
     ends = list(times[1:]) + [ts[-1] + dt_s]
     u_prev = 0.0
-    for k, (t0, t1) in enumerate(zip(times, ends)):
+    for k, (t0, t1) in enumerate(zip(times, ends, strict=False)):
         level = levels[k]
         if kind == "slew_limit":
             f, t_r = _slew_profile(t0, u_prev, level, effect["slew_v_per_s"])

@@ -29,7 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Callable, Iterator, Optional, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 DOMAIN_MIN, DOMAIN_MAX = 1, 101
 _LOCK_DIR = os.path.join(tempfile.gettempdir(), "hasel-ros-domains")
@@ -64,14 +64,14 @@ class DomainLease:
             os.close(self._fd)  # closing releases the flock
             self._fd = None
 
-    def __enter__(self) -> "DomainLease":
+    def __enter__(self) -> DomainLease:
         return self
 
     def __exit__(self, *exc) -> None:
         self.release()
 
 
-def ros_env(domain_id: int, extra: Optional[dict] = None) -> dict:
+def ros_env(domain_id: int, extra: dict | None = None) -> dict:
     """A copy of ``os.environ`` for a ROS process of this test run."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -94,7 +94,7 @@ class RosProcess:
     (SIGINT, then SIGTERM, then SIGKILL to its whole process group).
     """
 
-    def __init__(self, argv: Sequence[str], env: dict, cwd: Optional[str] = None,
+    def __init__(self, argv: Sequence[str], env: dict, cwd: str | None = None,
                  name: str = "proc") -> None:
         self.name = name
         self.argv = list(argv)
@@ -108,7 +108,7 @@ class RosProcess:
     def pid(self) -> int:
         return self.popen.pid
 
-    def poll(self) -> Optional[int]:
+    def poll(self) -> int | None:
         return self.popen.poll()
 
     def output(self) -> str:
@@ -137,7 +137,7 @@ class RosProcess:
                                      f"output:\n{self.output()}")
             time.sleep(0.05)
 
-    def stop(self, timeout: float = 10.0) -> Optional[int]:
+    def stop(self, timeout: float = 10.0) -> int | None:
         """End the process group: SIGINT, then SIGTERM, then SIGKILL. Returns the exit code."""
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
             if self.popen.poll() is not None:
@@ -153,9 +153,9 @@ class RosProcess:
         return self.popen.returncode
 
 
-def launch_python(env: dict, code: Optional[str] = None, module: Optional[str] = None,
-                  args: Sequence[str] = (), name: Optional[str] = None,
-                  cwd: Optional[str] = None) -> RosProcess:
+def launch_python(env: dict, code: str | None = None, module: str | None = None,
+                  args: Sequence[str] = (), name: str | None = None,
+                  cwd: str | None = None) -> RosProcess:
     """Start ``python -c code`` or ``python -m module`` (this interpreter) with ``env``."""
     if (code is None) == (module is None):
         raise ValueError("give exactly one of code= or module=")
@@ -164,7 +164,7 @@ def launch_python(env: dict, code: Optional[str] = None, module: Optional[str] =
 
 
 def launch_executable(env: dict, exe: str, args: Sequence[str] = (),
-                      name: Optional[str] = None, cwd: Optional[str] = None) -> RosProcess:
+                      name: str | None = None, cwd: str | None = None) -> RosProcess:
     """Start a console script of the venv (``<venv>/bin/<exe>``) or any path."""
     path = exe if os.sep in exe else os.path.join(os.path.dirname(sys.executable), exe)
     return RosProcess([path, *args], env, cwd=cwd, name=name or os.path.basename(exe))

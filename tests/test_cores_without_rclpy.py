@@ -71,7 +71,8 @@ def _probe(pkg, skip):
 
 def test_blocker_really_blocks_rclpy():
     """Sanity check of the probe: a module importing rclpy must fail under it."""
-    r = subprocess.run([sys.executable, "-c", PROBE.replace("top = importlib", "import rclpy\ntop = importlib"),
+    probe = PROBE.replace("top = importlib", "import rclpy\ntop = importlib")
+    r = subprocess.run([sys.executable, "-c", probe,
                         "json"], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "blocked" in r.stderr, r.stdout + r.stderr
 

@@ -35,9 +35,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from graph_helpers import (count_from_output, dump_logs, open_loop_player, open_loop_runner,
-                           read_bag, sim_time_node, spin_until_done)
+from graph_helpers import (
+    count_from_output,
+    dump_logs,
+    open_loop_player,
+    open_loop_runner,
+    read_bag,
+    sim_time_node,
+    spin_until_done,
+)
 from hidden_effects import draw_effect, excitation
 from ros_helpers import ros_context
 
@@ -63,7 +69,7 @@ def _draw(kind: str, seed: int, duration_s: float):
 
 def test_diagnose_names_the_hidden_effect_from_the_graph_bag(tmp_path, ros_env, ros_domain):
     effect, profile = _draw(EFFECT, SEED, DURATION_S)
-    params = "{%s: {%s}}" % (EFFECT, ", ".join(f"{k}: {v!r}" for k, v in effect.items()))
+    params = "{{{}: {{{}}}}}".format(EFFECT, ", ".join(f"{k}: {v!r}" for k, v in effect.items()))
     runner = open_loop_runner(tmp_path, ros_env, overrides=[
         f"sim.duration_s={DURATION_S}", f'sim.extensions=["{EFFECT}"]'])
     for n in runner.graph.nodes:

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hidden_effects import generate  # noqa: E402
+from hidden_effects import generate
 
-from hasel_diagnosis.data import Record  # noqa: E402
+from hasel_diagnosis.data import Record
 
 ROOT = Path(__file__).resolve().parents[1]
 MIN_GAIN_PP = 1.0
@@ -52,7 +52,7 @@ def test_hidden_effect_is_named(tmp_path, kind, seed, duration_s):
     assert out["gain_pct_points"] >= MIN_GAIN_PP
     assert out["fit_extended_pct"] > out["fit_baseline_pct"]
     assert out["residual_white_before"] is False
-    for name, c in out["candidates"].items():
+    for c in out["candidates"].values():
         assert {"fit_validation_pct", "aic", "params"} <= set(c)
     assert (tmp_path / "report" / "report.md").is_file()
     assert (tmp_path / "report" / "residual_before.png").is_file()

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from ros_helpers import ros_context
 
 rclpy = pytest.importorskip("rclpy")
@@ -23,11 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 class FakeBackend(Backend):
-    def __init__(self, fail_after=None, exc=RuntimeError("boom in read()")):
+    def __init__(self, fail_after=None, exc=None):
         self.writes: list[tuple[float, float]] = []
         self.reads = 0
         self.fail_after = fail_after
-        self.exc = exc
+        self.exc = RuntimeError("boom in read()") if exc is None else exc
         self._up = False
 
     def connect(self):

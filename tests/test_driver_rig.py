@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from ros_helpers import ros_context
 
 rclpy = pytest.importorskip("rclpy")
@@ -373,13 +372,13 @@ def _check_limits(writes, limit, slew, jitter_s=0.02):
     assert writes
     worst = max(abs(w.voltage_v) for w in writes)
     assert worst <= limit * (1 + 1e-6), f"DAC written {worst} V beyond the {limit} V limit"
-    for a, b in zip(writes, writes[1:]):
+    for a, b in zip(writes, writes[1:], strict=False):
         dv = abs(b.voltage_v - a.voltage_v)
         assert dv <= slew * (b.t_s - a.t_s + jitter_s) + 1e-6, \
             f"slew violated: {a.voltage_v:.1f} -> {b.voltage_v:.1f} V in {(b.t_s - a.t_s) * 1e3:.2f} ms"
     # windows of >= 100 ms: the average rate may not exceed the slew limit either
     j = 0
-    for i, a in enumerate(writes):
+    for a in writes:
         while j < len(writes) and writes[j].t_s - a.t_s < 0.1:
             j += 1
         if j == len(writes):

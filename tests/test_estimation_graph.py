@@ -70,7 +70,8 @@ def test_graph_with_estimator_reaches_2cm(tmp_path, ros_env, ros_domain):
                           DURATION_S, 0.01, plant_step_s=0.005)
     graph_tip = {round(_stamp_s(m.header.stamp), 6): m.tip_m for m in truth}
     dev = [abs(graph_tip[round(float(t), 6)] - tip)
-           for t, tip in zip(ref.t_s[25::25], ref.tip_m[25::25]) if round(float(t), 6) in graph_tip]
+           for t, tip in zip(ref.t_s[25::25], ref.tip_m[25::25], strict=True)
+           if round(float(t), 6) in graph_tip]
     assert dev and max(dev) < 3e-4, f"estimator loop deviates from the true-state loop by {max(dev)}"
     by_t = {round(_stamp_s(m.header.stamp), 6): m.tip_m for m in truth}
     late = [m for m in est if _stamp_s(m.header.stamp) > 1.0]

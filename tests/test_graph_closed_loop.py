@@ -14,9 +14,7 @@ from __future__ import annotations
 import math
 
 import yaml
-
-from graph_helpers import (call_service, count_from_output, dump_logs, make_runner, read_bag,
-                           sim_time_node)
+from graph_helpers import call_service, count_from_output, dump_logs, make_runner, read_bag, sim_time_node
 from ros_helpers import ros_context
 
 SETPOINT_M = 0.02
@@ -92,9 +90,9 @@ def test_graph_reaches_2cm_and_records_everything(tmp_path, ros_env, ros_domain)
         if topic == "/hasel/sim/disturbance":
             continue
         stamps = [_stamp_s(m.header.stamp) for _, m in items]
-        assert all(b >= a for a, b in zip(stamps, stamps[1:])), f"{topic}: stamps go back"
+        assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), f"{topic}: stamps go back"
     meas_t = [_stamp_s(m.header.stamp) for _, m in bag["/hasel/measurement"]]
-    assert all(b > a for a, b in zip(meas_t, meas_t[1:]))
+    assert all(b > a for a, b in zip(meas_t, meas_t[1:], strict=False))
     assert abs(meas_t[-1] - DURATION_S) < 1e-6          # sim time, not wall time
 
     # --- the tip got to 2 cm within the tolerance, in sim time
@@ -116,7 +114,7 @@ def test_graph_reaches_2cm_and_records_everything(tmp_path, ros_env, ros_domain)
     ref = run_closed_loop(model, IdaPbcController(model, Gains.paper(K_b_tilde=100.0)),
                           DURATION_S, 0.01, plant_step_s=0.005)
     graph_tip = {round(_stamp_s(m.header.stamp), 6): m.tip_m for m in truth}
-    for t, tip in zip(ref.t_s[25::25], ref.tip_m[25::25]):
+    for t, tip in zip(ref.t_s[25::25], ref.tip_m[25::25], strict=False):
         assert abs(graph_tip[round(float(t), 6)] - tip) < 1e-4, (t, graph_tip[round(float(t), 6)],
                                                                   tip)
     assert max(abs(m.voltage_v) for m in truth) <= 10_000.0

@@ -16,7 +16,6 @@ import signal
 import time
 
 import pytest
-
 from ros_helpers import ros_context, spin_until
 
 

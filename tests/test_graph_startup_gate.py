@@ -14,8 +14,15 @@ from __future__ import annotations
 import re
 import time
 
-from graph_helpers import (count_from_output, dump_logs, open_loop_player, open_loop_runner,
-                           read_bag, sim_time_node, spin_until_done)
+from graph_helpers import (
+    count_from_output,
+    dump_logs,
+    open_loop_player,
+    open_loop_runner,
+    read_bag,
+    sim_time_node,
+    spin_until_done,
+)
 from ros_helpers import ros_context
 
 DURATION_S = 0.5

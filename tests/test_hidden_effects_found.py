@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hidden_effects import EFFECTS, generate  # noqa: E402
+from hidden_effects import EFFECTS, generate
 
 ROOT = Path(__file__).resolve().parents[1]
 #: minimum validation gain (NRMSE points) the test requires, per kind.

@@ -43,8 +43,15 @@ import sys
 import time
 from pathlib import Path
 
-from graph_helpers import (count_from_output, dump_logs, open_loop_player, open_loop_runner,
-                           read_bag, sim_time_node, spin_until_done)
+from graph_helpers import (
+    count_from_output,
+    dump_logs,
+    open_loop_player,
+    open_loop_runner,
+    read_bag,
+    sim_time_node,
+    spin_until_done,
+)
 from ros_helpers import ros_context
 
 #: Sim time of the experiment, s (the profile scales with it).

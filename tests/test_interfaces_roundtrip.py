@@ -9,7 +9,6 @@ import math
 import textwrap
 
 import pytest
-
 from ros_helpers import ros_context, spin_until
 
 N = 4
@@ -146,9 +145,9 @@ def test_state_estimate_and_setpoint_service_across_processes(ros_domain, launch
 def test_domains_are_isolated(ros_domain, launch):
     """A publisher on another domain id must not be heard on ours."""
     from rclpy.executors import SingleThreadedExecutor
+    from ros_helpers import DomainLease
 
     from hasel_interfaces.msg import StateEstimate
-    from ros_helpers import DomainLease
 
     with DomainLease() as other:
         assert other.domain_id != ros_domain

@@ -65,11 +65,11 @@ def test_batched_takes_lose_nothing_and_keep_reception_order(tmp_path, launch, r
     assert seq[0] < 50, f"first recorded message {seq[0]}: matched late"
     assert lost == 0
     stamps = [t for t, _ in msgs]        # read_bag gives log-time order: seq must agree
-    assert all(b >= a for a, b in zip(stamps, stamps[1:])), "bag time not monotonic"
+    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), "bag time not monotonic"
     # the bag time is the reception time, not the take time: ~1 ms apart, not in clumps
     spacing_ms = (stamps[-1] - stamps[0]) / (len(stamps) - 1) * 1e-6
     assert 0.8 < spacing_ms < 3.0, spacing_ms
-    assert sum(1 for a, b in zip(stamps, stamps[1:]) if b == a) < len(stamps) // 10
+    assert sum(1 for a, b in zip(stamps, stamps[1:], strict=False) if b == a) < len(stamps) // 10
 
 
 def test_a_starved_recorder_counts_what_it_lost(tmp_path, launch, ros_domain):

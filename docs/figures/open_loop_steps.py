@@ -12,13 +12,13 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import matplotlib  # noqa: E402
+import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, simulate  # noqa: E402
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, simulate
 
 
 def run(model, U, T):

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 __all__ = ["BagWriter", "BagWriterError", "find_msg_file", "make_typestore"]
 
@@ -125,7 +125,7 @@ class BagWriter:
                 try:
                     self._writer.write(self._conns[topic], ts, data)
                     self.stats.written[topic] += 1
-                except Exception:  # noqa: BLE001 - counted, reported at close
+                except Exception:
                     self.stats.errors += 1
             size = self._q.qsize()
             if size > self.stats.max_queue:

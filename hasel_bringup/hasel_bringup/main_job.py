@@ -137,10 +137,11 @@ def run_open_loop(args, run_dir: Path) -> Path:
 
 def run_closed_loop(args, run_dir: Path) -> Path:
     """The fig. 7 scenario through sim + estimator + controller; returns the bag path."""
-    from hasel_interfaces.msg import Disturbance
-    from hasel_interfaces.srv import SetTipPosition
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
+
+    from hasel_interfaces.msg import Disturbance
+    from hasel_interfaces.srv import SetTipPosition
 
     sim_extra = []
     if args.estimator == "hasel":

@@ -203,7 +203,7 @@ class GraphDescription:
     stop_timeout_s: float = 15.0
 
     @classmethod
-    def load(cls, path, overrides=()) -> "GraphDescription":
+    def load(cls, path, overrides=()) -> GraphDescription:
         """Read a description; ``overrides`` are ``node.param=value`` strings."""
         path = Path(path)
         try:
@@ -213,7 +213,7 @@ class GraphDescription:
         return cls.from_dict(data, base_dir=path.resolve().parent, overrides=overrides)
 
     @classmethod
-    def from_dict(cls, data, base_dir=Path("."), overrides=()) -> "GraphDescription":
+    def from_dict(cls, data, base_dir=Path("."), overrides=()) -> GraphDescription:
         if not isinstance(data, dict) or not isinstance(data.get("nodes"), list):
             raise GraphError("a graph description is a mapping with a 'nodes' list")
         unknown = set(data) - _GRAPH_KEYS

@@ -9,10 +9,17 @@ node lives in ``hasel_control.nodes``.
 >>> target = ctl.set_setpoint(0.02)          # U* and x* for h* = 2 cm
 >>> out = ctl.compute(x, dt_s=1e-3)          # out.voltage_v, out.saturated, ...
 """
-from .errors import (ControlError, GainError, InvalidSetpointError, InvalidStateError,
-                     NoSetpointError, SamplePeriodError, UnreachableSetpointError)
-from .gains import GAIN_FIELDS, NODE_RATE_GAINS, PAPER_GAINS, Gains, physical_charge_gain
 from .controller import ControlOutput, IdaPbcController, Target
+from .errors import (
+                     ControlError,
+                     GainError,
+                     InvalidSetpointError,
+                     InvalidStateError,
+                     NoSetpointError,
+                     SamplePeriodError,
+                     UnreachableSetpointError,
+)
+from .gains import GAIN_FIELDS, NODE_RATE_GAINS, PAPER_GAINS, Gains, physical_charge_gain
 
 __all__ = ["ControlError", "GainError", "InvalidSetpointError", "InvalidStateError",
            "NoSetpointError", "SamplePeriodError", "UnreachableSetpointError",

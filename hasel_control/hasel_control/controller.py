@@ -25,8 +25,7 @@ import numpy as np
 
 from hasel_model import EquilibriumSolver, HaselModel, UnreachableSetpointError
 
-from .errors import (GainError, InvalidSetpointError, InvalidStateError, NoSetpointError,
-                     SamplePeriodError)
+from .errors import GainError, InvalidSetpointError, InvalidStateError, NoSetpointError, SamplePeriodError
 from .gains import Gains
 
 
@@ -130,7 +129,7 @@ class IdaPbcController:
         if not isinstance(gains, Gains):
             raise TypeError(f"gains must be hasel_control.Gains, got {type(gains).__name__}")
         self.model = model
-        self.n = n = model.n
+        self.n = model.n
         self.voltage_limit_v = _finite_positive("voltage_limit_v", voltage_limit_v)
         if min_voltage_v is None:
             self.min_voltage_v = -self.voltage_limit_v
@@ -309,7 +308,7 @@ class IdaPbcController:
             raise InvalidStateError(f"state must have shape ({self._size},) = [theta, l_p, p, phi, Q] "
                                     f"x n={self.n}; got shape {arr.shape}")
         if not np.isfinite(arr).all():
-            bad = [name for name, s in zip(("theta", "l_p", "p", "phi", "Q"), self._sl)
+            bad = [name for name, s in zip(("theta", "l_p", "p", "phi", "Q"), self._sl, strict=False)
                    if not np.isfinite(arr[s]).all()]
             raise InvalidStateError(f"state has non-finite entries in block(s) {bad}; "
                                     "command 0 V until a finite state arrives", blocks=bad)

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -109,20 +110,20 @@ class Gains:
 
     # ------------------------------------------------------------ builders
     @classmethod
-    def paper(cls, **overrides) -> "Gains":
+    def paper(cls, **overrides) -> Gains:
         """The paper's section-5 gains (K~_b = 10, K~_Q = 1000, r55 = 0.1, K_int = [0.5, 11, 1.2, 0.5])."""
         vals = dict(PAPER_GAINS)
         vals.update(overrides)
         return cls(**vals)
 
     @classmethod
-    def node_rate(cls, **overrides) -> "Gains":
+    def node_rate(cls, **overrides) -> Gains:
         """Gains that work at the node's 500 Hz / 1 kHz rate (see :data:`NODE_RATE_GAINS`)."""
         vals = dict(NODE_RATE_GAINS)
         vals.update(overrides)
         return cls(**vals)
 
-    def replace(self, **changes) -> "Gains":
+    def replace(self, **changes) -> Gains:
         """A validated copy with some gains changed."""
         unknown = set(changes) - set(self.to_dict())
         if unknown:
@@ -139,7 +140,7 @@ class Gains:
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Gains":
+    def from_dict(cls, data: Mapping[str, Any]) -> Gains:
         """Inverse of :meth:`to_dict`; missing keys take the paper's values."""
         if not isinstance(data, Mapping):
             raise GainError(f"gains must be a mapping of name -> value, got {type(data).__name__}")

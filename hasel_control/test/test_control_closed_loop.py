@@ -6,10 +6,10 @@ about 0.12 s, so a 2 cm step and a disturbance response fit in under a second.
 import numpy as np
 import pytest
 
-from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs
 from hasel_control import Gains, IdaPbcController
 from hasel_control.closed_loop import run_closed_loop, step_metrics
 from hasel_control.linearise import closed_loop_eigenvalues
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, inputs
 
 T_S = 1e-3
 
@@ -77,6 +77,6 @@ def test_paper_gains_settling_speed_vs_K_b_tilde(model, solver):
         dom = s[np.argmax(s.real)]
         rates.append(-dom.real)
         imags.append(abs(dom.imag))
-    assert all(b > a for a, b in zip(rates[:4], rates[1:4]))
+    assert all(b > a for a, b in zip(rates[:4], rates[1:4], strict=False))
     assert max(rates[3:]) < 1.1 * rates[3]
     assert imags[5] > imags[4] > imags[3] > 0.0

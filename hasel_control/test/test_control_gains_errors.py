@@ -1,13 +1,19 @@
 """Gains validation and the controller's errors (no simulation; fast)."""
-import math
 
 import numpy as np
 import pytest
 
+from hasel_control import (
+    GainError,
+    Gains,
+    IdaPbcController,
+    InvalidSetpointError,
+    InvalidStateError,
+    NoSetpointError,
+    SamplePeriodError,
+    UnreachableSetpointError,
+)
 from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
-from hasel_control import (GainError, Gains, IdaPbcController, InvalidSetpointError,
-                           InvalidStateError, NoSetpointError, SamplePeriodError,
-                           UnreachableSetpointError)
 
 
 @pytest.fixture(scope="module")

@@ -3,9 +3,9 @@ bumpless setpoint changes, and the linearised closed loop (no long simulation)."
 import numpy as np
 import pytest
 
-from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
 from hasel_control import Gains, IdaPbcController
 from hasel_control.linearise import closed_loop_eigenvalues
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +94,8 @@ def test_saturation_and_conditional_integration(model, solver):
     assert not out.integral_frozen
     assert not np.allclose(ctl.integral_state, xc)
     # the lower limit too
-    ctl2 = IdaPbcController(model, Gains.node_rate(), equilibria=solver, voltage_limit_v=9e3, min_voltage_v=0.0)
+    ctl2 = IdaPbcController(model, Gains.node_rate(), equilibria=solver, voltage_limit_v=9e3,
+                            min_voltage_v=0.0)
     ctl2.set_setpoint(0.005)
     out = ctl2.compute(np.array(ctl.target.state), 1e-3)
     assert out.voltage_v == 0.0 and out.saturated and out.integral_frozen

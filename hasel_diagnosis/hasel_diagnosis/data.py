@@ -60,7 +60,7 @@ class Record:
     def dt_s(self) -> float:
         return float(np.mean(np.diff(self.t_s)))
 
-    def segment(self, t0_s: float, t1_s: float, name: str | None = None) -> "Record":
+    def segment(self, t0_s: float, t1_s: float, name: str | None = None) -> Record:
         k = (self.t_s >= t0_s) & (self.t_s < t1_s)
         return Record(self.t_s[k], self.voltage_v[k], self.tip_m[k], name or self.name)
 

@@ -21,7 +21,7 @@ from hasel_model import HaselParameters
 
 from .catalogue import CATALOGUE
 from .data import Record
-from .reduced import EXT, ReducedSimulator
+from .reduced import ReducedSimulator
 
 #: the paper's free set.
 BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
@@ -122,8 +122,8 @@ class CandidateModel:
         self.steps = None
 
     def split(self, values):
-        b = dict(zip(self.free_base, values[: len(self.free_base)]))
-        e = dict(zip(self.ext_names, values[len(self.free_base):]))
+        b = dict(zip(self.free_base, values[: len(self.free_base)], strict=False))
+        e = dict(zip(self.ext_names, values[len(self.free_base):], strict=False))
         return b, e
 
     def simulate(self, values) -> np.ndarray:
@@ -248,7 +248,7 @@ def _stage1_from(data, held, candidate, stage1_nfev):
             best_pt, best_sse = pt, sse
     if best_pt is None:
         return None
-    grid = {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt)}
+    grid = {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt, strict=False)}
     return held, fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev,
                      start_ext=grid)
 

@@ -60,7 +60,7 @@ def plateaus(u, dt_s, min_s=1.0, skip_s=0.3):
     edges = np.concatenate([[0], change, [u.size]])
     skip = int(round(skip_s / dt_s))
     out = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=False):
         if (b - a) * dt_s >= min_s:
             out.append((a + skip, b))
     return out
@@ -74,8 +74,8 @@ def lag_estimate(t_s, y_meas, y_sim, max_lag_s=0.2):
     a, b = a - a.mean(), b - b.mean()
     L = int(round(max_lag_s / dt))
     lags = np.arange(-L, L + 1)
-    c = np.array([np.dot(a[max(0, l):a.size + min(0, l)], b[max(0, -l):b.size - max(0, l)])
-                  for l in lags])
+    c = np.array([np.dot(a[max(0, lag):a.size + min(0, lag)], b[max(0, -lag):b.size - max(0, lag)])
+                  for lag in lags])
     k = int(np.argmax(c))
     frac = 0.0
     if 0 < k < c.size - 1:
@@ -164,7 +164,8 @@ def describe_structure(d: dict) -> str:
     if top:
         parts.append("correlates most with " + ", ".join(top))
     if tr["n_plateaus"] > 2 and abs(tr["t_stat"]) > 3:
-        parts.append(f"drifts during plateaus ({tr['mean_slope_m_per_s'] * 1e6:.1f} um/s, t = {tr['t_stat']:.1f})")
+        parts.append(f"drifts during plateaus ({tr['mean_slope_m_per_s'] * 1e6:.1f} um/s, "
+                     f"t = {tr['t_stat']:.1f})")
     if abs(d["lag_s"]) >= d["dt_s"]:
         parts.append(f"measured tip lags the model by {d['lag_s'] * 1e3:.1f} ms")
     return "; ".join(parts)

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from hasel_model import HaselModel, HaselParameters, inputs, simulate
 from hasel_diagnosis.catalogue import CATALOGUE, PH_ELEMENTS, build_extensions, build_stages
+from hasel_model import HaselModel, HaselParameters, inputs, simulate
 
 P = HaselParameters.default(n=3)
 

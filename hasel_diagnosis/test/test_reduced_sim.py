@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from hasel_model import HaselModel, HaselParameters, inputs, simulate
 from hasel_diagnosis.catalogue import build_extensions
 from hasel_diagnosis.reduced import ReducedSimulator
+from hasel_model import HaselModel, HaselParameters, inputs, simulate
 
 P = HaselParameters.default(n=4)
 CASES = [(None, {}), ("retention", {"C_r": 1.5e-10, "R_r": 1e10}), ("leakage", {"R_leak": 20.0}),

@@ -1,9 +1,9 @@
 """Residual diagnostics detect what they claim to detect."""
 import numpy as np
 
-from hasel_diagnosis.residuals import diagnose_residual, lag_estimate
-from hasel_diagnosis.rank import MIN_GAIN_FLOOR_PP, MIN_GAIN_PP, min_gain_pp, rank
 from hasel_diagnosis.fit import nrmse_fit_pct
+from hasel_diagnosis.rank import MIN_GAIN_FLOOR_PP, MIN_GAIN_PP, min_gain_pp, rank
+from hasel_diagnosis.residuals import diagnose_residual, lag_estimate
 
 
 def _u(t):

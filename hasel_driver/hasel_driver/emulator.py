@@ -166,7 +166,7 @@ class ProcessPlant:
             self.close()
             raise RuntimeError(f"plant process ({kind}) did not start")
 
-    def advance(self, voltage_v: float, duration_s: float) -> None:  # noqa: ARG002
+    def advance(self, voltage_v: float, duration_s: float) -> None:
         self._u.value = float(voltage_v)
 
     @property
@@ -328,7 +328,7 @@ class DaqEmulator:
             c0 = time.perf_counter()
             try:
                 self.plant.advance(volts, step)
-            except Exception as exc:  # noqa: BLE001 - keep serving, report the failure
+            except Exception as exc:
                 self._error = exc
                 return
             cost = time.perf_counter() - c0
@@ -374,7 +374,7 @@ class DaqEmulator:
             return ExcCodes.GATEWAY_NO_RESPONSE
         try:
             return self._handle(start_address, address, registers, set_values)
-        except Exception as exc:  # noqa: BLE001 - answer with an exception response
+        except Exception as exc:
             import sys
             import traceback
             print(f"DaqEmulator: request failed: {exc!r}", file=sys.stderr)
@@ -430,7 +430,7 @@ class DaqEmulator:
         self._plant_thread.start()
         try:
             asyncio.run(self._main())
-        except BaseException as exc:  # noqa: BLE001
+        except BaseException as exc:
             self._error = exc
             self._ready.set()
 

@@ -200,7 +200,7 @@ class DaqConfig:
         spans = [(c.address, c.address + 1) for c in self.analog_channels()]
         spans.append((self.dac.address, self.dac.address + 1))
         spans.sort()
-        for (a0, a1), (b0, _b1) in zip(spans, spans[1:]):
+        for (_a0, a1), (b0, _b1) in zip(spans, spans[1:], strict=False):
             if b0 <= a1:
                 raise ValueError(f"register addresses overlap at {b0}")
 
@@ -271,7 +271,7 @@ class ModbusDaqBackend(Backend):
         client = ModbusTcpClient(c.host, port=c.port, timeout=c.timeout_s, retries=0)
         try:
             ok = client.connect()
-        except Exception as exc:  # noqa: BLE001 - any failure is a link failure
+        except Exception as exc:
             client.close()
             raise BackendError(f"cannot connect to {c.host}:{c.port}: {exc}") from exc
         if not ok:
@@ -284,7 +284,7 @@ class ModbusDaqBackend(Backend):
         if client is not None:
             try:
                 client.close()
-            except Exception:  # noqa: BLE001
+            except Exception:
                 pass
 
     # ---------------------------------------------------------------- I/O

@@ -54,7 +54,7 @@ def _is_real_number(value) -> bool:
     if isinstance(value, bool):
         return False
     try:
-        import numpy as _np  # noqa: PLC0415  (optional, numpy is always present here)
+        import numpy as _np
 
         if isinstance(value, _np.bool_):
             return False

@@ -5,10 +5,8 @@ import numpy as np
 import pytest
 
 rclpy_serialization = pytest.importorskip("rclpy.serialization")
+from hasel_driver.nodes.wire import WireError, read_state_estimate, read_voltage_command  # noqa: E402
 from hasel_interfaces.msg import StateEstimate, VoltageCommand  # noqa: E402
-
-from hasel_driver.nodes.wire import (WireError, read_state_estimate,  # noqa: E402
-                                     read_voltage_command)
 
 serialize = rclpy_serialization.serialize_message
 FIELDS = ("theta_rad", "l_p_m", "p_nms", "phi_wb", "q_c")
@@ -23,7 +21,7 @@ def _random_estimate(rng, frame_len, n):
     m.measurement_stamp.nanosec = int(rng.integers(0, 10**9))
     m.n = n
     lengths = rng.integers(0, 7, size=5)          # also wrong lengths: read as sent
-    for name, k in zip(FIELDS, lengths):
+    for name, k in zip(FIELDS, lengths, strict=False):
         setattr(m, name, rng.normal(size=int(k)).tolist())
     m.tip_m = float(rng.normal())
     m.voltage_v = float(rng.normal() * 1e4)

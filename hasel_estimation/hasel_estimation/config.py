@@ -7,7 +7,8 @@ validates against it, and the estimator node declares its ROS parameters
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -106,7 +107,7 @@ class EstimatorConfig:
             object.__setattr__(self, name, check_value(name, value))
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "EstimatorConfig":
+    def from_dict(cls, data: Mapping[str, Any]) -> EstimatorConfig:
         """Settings from a mapping; unknown keys raise :class:`ConfigError`."""
         unknown = set(data) - set(PARAMETERS)
         if unknown:
@@ -114,7 +115,7 @@ class EstimatorConfig:
                               f"{sorted(PARAMETERS)}")
         return cls(**dict(data))
 
-    def replace(self, **changes) -> "EstimatorConfig":
+    def replace(self, **changes) -> EstimatorConfig:
         """A validated copy with some settings changed."""
         return self.from_dict({**dataclasses.asdict(self), **changes})
 

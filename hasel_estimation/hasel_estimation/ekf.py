@@ -292,7 +292,7 @@ class HaselEKF:
         Q = C V_C also follows the voltage sample's own noise (its variance is added
         to the charge block; its correlation with the reduced state's error, through
         the last prediction, is neglected)."""
-        N, n = self.lin.size, self.n
+        N = self.lin.size
         x, T, t_u = self.lin.lift(self.z, self.voltage_v)
         self.x = x
         self._Tl = T

@@ -87,7 +87,10 @@ def lp_on_curve(model: HaselModel, theta, steps: int = 16) -> np.ndarray:
 def uniform_theta_for_tip(model: HaselModel, tip_m: float) -> np.ndarray:
     """Equal angles theta_i = a with h(theta) = tip_m (clipped to the searched range)."""
     n = model.n
-    f = lambda a: model.geometry.tip(np.full(n, a)) - float(tip_m)
+
+    def f(a):
+        return model.geometry.tip(np.full(n, a)) - float(tip_m)
+
     lo, hi = UNIFORM_THETA_RANGE_RAD
     if f(lo) >= 0:
         return np.full(n, lo)

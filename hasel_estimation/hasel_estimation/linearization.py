@@ -85,7 +85,7 @@ class StepLinearization:
         self._ix_thth = np.ix_(self.i_th, self.i_th)
         # constant part of (J - R): rows theta/p/phi/Q; the l_p-p coupling d(x) is filled per call
         self._JR0 = np.zeros((N, N))
-        it, il, ip, ih, iq = self.i_th, self.i_lp, self.i_p, self.i_ph, self.i_q
+        it, ip, ih, iq = self.i_th, self.i_p, self.i_ph, self.i_q
         self._JR0[it, ip] = 1.0
         self._JR0[ip, it] = -1.0
         self._JR0[ip, ip] = -self._b
@@ -302,7 +302,7 @@ class ReducedStepLinearization:
     def __init__(self, model: HaselModel, dt_s: float):
         _check_base_model(model)
         self.model = model
-        self.fs = fs = FastSimulator(model.params, du_jump_nm=DU_JUMP_NM)
+        self.fs = FastSimulator(model.params, du_jump_nm=DU_JUMP_NM)
         self.n = n = model.n
         self.size = N = REDUCED_ROWS * n
         self.set_step(dt_s)

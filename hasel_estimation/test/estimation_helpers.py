@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hasel_model import ConvergenceError, FittedDiscreteGradient, HaselModel, HaselParameters
-
 from hasel_estimation.config import EstimatorConfig
 from hasel_estimation.ekf import HaselEKF
+from hasel_model import ConvergenceError, FittedDiscreteGradient, HaselModel, HaselParameters
 
 MODEL = HaselModel(HaselParameters.default(n=4))
 

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from estimation_helpers import MODEL, filter_run, truth_run
 from scipy.stats import chi2
 
-from estimation_helpers import MODEL, filter_run, truth_run
-from hasel_model import EquilibriumSolver
 from hasel_estimation.config import ConfigError, EstimatorConfig
 from hasel_estimation.ekf import EstimatorInputError, HaselEKF
 from hasel_estimation.initial import slow_manifold_charge
+from hasel_model import EquilibriumSolver
 
 DT = 2e-3          # 500 Hz keeps the tests short; the filter is run at the same rate
 U_STEP = 8862.0    # 2 cm steady (default reading)
@@ -106,7 +106,7 @@ def test_laser_dropout_of_100ms_recovers(step_truth, prediction):
     tip_err = np.array([e.tip_m for e in est]) - tips[1:]
     tip_std = np.array([e.tip_std_m for e in est])
     in_drop = drop[1:]
-    assert all("dropout" in e.status for e, d in zip(est, in_drop) if d)
+    assert all("dropout" in e.status for e, d in zip(est, in_drop, strict=False) if d)
     # uncertainty grows while blind and shrinks back afterwards
     k0, k1 = np.flatnonzero(in_drop)[[0, -1]]
     assert tip_std[k1] > 3 * tip_std[k0 - 1]

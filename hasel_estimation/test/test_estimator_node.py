@@ -2,13 +2,10 @@
 bad messages survived, parameters validated, params file agrees with the code."""
 from __future__ import annotations
 
-import math
 import os
-import time
 
 import numpy as np
 import yaml
-
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
 from hasel_estimation.config import PARAMETERS

@@ -9,9 +9,18 @@ See docs/identification.md.
 """
 from . import io
 from .dataset import Dataset
-from .errors import (CorruptDataError, DataError, EmptyDataError, FitError, FitSpecError,
-                     IdentificationError, MissingChannelError, NaNSampleError,
-                     NonMonotonicTimeError, UnitError)
+from .errors import (
+                     CorruptDataError,
+                     DataError,
+                     EmptyDataError,
+                     FitError,
+                     FitSpecError,
+                     IdentificationError,
+                     MissingChannelError,
+                     NaNSampleError,
+                     NonMonotonicTimeError,
+                     UnitError,
+)
 from .fit import FitResult, identify, uncertainty
 from .metrics import nrmse_fit_pct, rmse
 from .replay import ReplayResult, replay

@@ -64,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-unit-check", action="store_true", help="skip the plausibility check of units")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default %(default)s)")
     ap.add_argument("--max-nfev", type=int, default=None, help="limit on residual evaluations")
-    ap.add_argument("--out", required=True, metavar="YAML", help="identified parameters (HaselParameters YAML)")
+    ap.add_argument("--out", required=True, metavar="YAML",
+                    help="identified parameters (HaselParameters YAML)")
     ap.add_argument("--report", metavar="DIR", help="write report.md and compare plots here")
     ap.add_argument("--json", metavar="PATH", help="write a JSON summary here")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

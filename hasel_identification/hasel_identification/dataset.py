@@ -13,7 +13,6 @@ record is compared fairly: the model sees the whole input history.
 from __future__ import annotations
 
 import dataclasses
-from typing import Optional
 
 import numpy as np
 
@@ -60,10 +59,10 @@ class Dataset:
     t_s: np.ndarray
     voltage_v: np.ndarray
     tip_m: np.ndarray
-    current_a: Optional[np.ndarray] = None
+    current_a: np.ndarray | None = None
     name: str = "data"
     role: str = "estimation"
-    score_from_s: Optional[float] = None
+    score_from_s: float | None = None
     meta: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
@@ -136,11 +135,11 @@ class Dataset:
         return self.t_s >= self.score_from_s
 
     # --------------------------------------------------------- derivations
-    def replace(self, **changes) -> "Dataset":
+    def replace(self, **changes) -> Dataset:
         """A copy with some fields changed (checked again)."""
         return dataclasses.replace(self, **changes)
 
-    def resample(self, dt_s: Optional[float] = None) -> "Dataset":
+    def resample(self, dt_s: float | None = None) -> Dataset:
         """The data on a uniform grid t_s[0] + k*dt_s (linear interpolation).
 
         Parameters
@@ -164,8 +163,8 @@ class Dataset:
         meta = dict(self.meta, resampled_dt_s=step, original_samples=self.n_samples)
         return self.replace(t_s=t, current_a=cur, meta=meta, **ch)
 
-    def window(self, t_start_s: Optional[float] = None, t_end_s: Optional[float] = None,
-               warmup: bool = True) -> "Dataset":
+    def window(self, t_start_s: float | None = None, t_end_s: float | None = None,
+               warmup: bool = True) -> Dataset:
         """The samples in [t_start_s, t_end_s] (times as recorded).
 
         Parameters
@@ -198,7 +197,7 @@ class Dataset:
                             current_a=None if self.current_a is None else self.current_a[sl],
                             score_from_s=score, meta=dict(self.meta, window_s=[a, b]))
 
-    def split(self, fraction: float = 0.7, t_split_s: Optional[float] = None):
+    def split(self, fraction: float = 0.7, t_split_s: float | None = None):
         """Split into an estimation part and a validation part.
 
         The estimation part is the record up to the split time. The validation
@@ -230,7 +229,7 @@ class Dataset:
         val = self.window(ts, None, warmup=True).replace(name=f"{self.name}[val]", role="validation")
         return est, val
 
-    def check_units(self) -> "Dataset":
+    def check_units(self) -> Dataset:
         """Raise :class:`UnitError` when a channel's magnitude does not fit its SI unit.
 
         The limits are :data:`TIP_LIMIT_M`, :data:`VOLTAGE_MIN_PEAK_V`,

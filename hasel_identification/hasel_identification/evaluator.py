@@ -11,11 +11,12 @@ import multiprocessing
 import os
 import pickle
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
+
 from hasel_model import HaselModelError
 
 from .dataset import Dataset

@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Callable, Mapping, Optional, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -34,8 +34,7 @@ from scipy.optimize import least_squares
 from .dataset import Dataset
 from .errors import DataError, FitError
 from .evaluator import Evaluator, Problem
-from .metrics import nrmse_fit_pct
-from .replay import ReplayResult, replay
+from .replay import replay
 from .simulation import DEFAULT_DT_S
 from .spec import FitSpec
 
@@ -194,10 +193,10 @@ def _check_datasets(datasets, role):
     return out
 
 
-def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
+def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
              validation: Sequence[Dataset] = (), dt_s: float = DEFAULT_DT_S, workers: int = 2,
-             diff_step: float = 1e-3, max_nfev: Optional[int] = None, ftol: float = 1e-6,
-             xtol: float = 1e-6, progress: Optional[Callable[[dict], None]] = None,
+             diff_step: float = 1e-3, max_nfev: int | None = None, ftol: float = 1e-6,
+             xtol: float = 1e-6, progress: Callable[[dict], None] | None = None,
              correlation_threshold: float = CORRELATION_THRESHOLD,
              freeze_steps: bool = True) -> FitResult:
     """Fit the free parameters of ``spec`` to estimation datasets.
@@ -307,7 +306,7 @@ def identify(datasets: Sequence[Dataset], spec: Optional[FitSpec] = None,
             out = ev.residuals(pts, replay=replay)
             f0, sims = (f_base, out) if frozen else (out[0], out[1:])
             cols = dict(ready)
-            cols.update(zip(todo, sims))
+            cols.update(zip(todo, sims, strict=False))
             J = np.column_stack([(cols[j] - f0) / column_point(z, j)[1] for j in range(p)])
             state["last_J"] = (key(z), J)
             report("jacobian", z, f0)

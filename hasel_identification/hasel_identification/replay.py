@@ -5,6 +5,7 @@ import dataclasses
 import time
 
 import numpy as np
+
 from hasel_model import HaselModel, HaselParameters
 
 from .dataset import Dataset

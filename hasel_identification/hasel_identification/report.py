@@ -79,7 +79,8 @@ def write_report(result: FitResult, folder) -> Path:
     if result.correlated_pairs:
         lines += ["", "Strongly correlated pairs (the data hardly tell them apart):", ""]
         lines += [f"- {a} / {b}: {r:+.3f}" for a, b, r in result.correlated_pairs]
-    lines += ["", "## Fit (NRMSE, %)", "", "| dataset | role | fit % | RMSE (µm) | plot |", "|---|---|---|---|---|"]
+    lines += ["", "## Fit (NRMSE, %)", "",
+              "| dataset | role | fit % | RMSE (µm) | plot |", "|---|---|---|---|---|"]
     for k, (name, rep) in enumerate(result.replays.items()):
         png = f"compare_{k}.png"
         compare_plot(rep, out / png)

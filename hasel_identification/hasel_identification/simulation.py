@@ -11,6 +11,7 @@ interpolates linearly onto every sample (~1000x slower).
 from __future__ import annotations
 
 import numpy as np
+
 from hasel_model import HaselModel, inputs, simulate
 from hasel_model.fast import FastSimulator, elements_of
 

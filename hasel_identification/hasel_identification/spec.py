@@ -22,9 +22,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from typing import Any, Callable, Mapping, Optional, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+
 from hasel_model import PER_SUBSYSTEM, SCALARS, HaselModel, HaselParameters
 
 from .errors import FitSpecError
@@ -51,7 +53,7 @@ class ExtensionSpec:
 
     cls: type
     params: Mapping[str, float]
-    name: Optional[str] = None
+    name: str | None = None
 
     @property
     def prefix(self) -> str:
@@ -126,17 +128,18 @@ class FitSpec:
         Unknown names, free parameters with no value, bad bounds.
     """
 
-    def __init__(self, base: Optional[HaselParameters] = None, free: Sequence[str] = DEFAULT_FREE,
-                 initial: Optional[Mapping[str, float]] = None,
-                 bounds: Optional[Mapping[str, tuple]] = None, log_scale=True,
+    def __init__(self, base: HaselParameters | None = None, free: Sequence[str] = DEFAULT_FREE,
+                 initial: Mapping[str, float] | None = None,
+                 bounds: Mapping[str, tuple] | None = None, log_scale=True,
                  extensions: Sequence[ExtensionSpec] = (),
-                 model_builder: Optional[Callable[[Mapping[str, float]], HaselModel]] = None):
+                 model_builder: Callable[[Mapping[str, float]], HaselModel] | None = None):
         self.base = HaselParameters.default(4) if base is None else base
         if not isinstance(self.base, HaselParameters):
             raise FitSpecError(f"base must be HaselParameters, got {type(self.base).__name__}")
         self.extensions = tuple(extensions)
         self.custom_builder = model_builder is not None
-        self.builder = model_builder if model_builder is not None else DefaultBuilder(self.base, self.extensions)
+        self.builder = (model_builder if model_builder is not None
+                        else DefaultBuilder(self.base, self.extensions))
         if isinstance(free, str):
             free = [s for s in (x.strip() for x in free.split(",")) if s]
         self.free = tuple(free)
@@ -286,7 +289,7 @@ class FitSpec:
         """The model for a set of named values."""
         return self.builder(values)
 
-    def parameters(self, values: Mapping[str, float]) -> Optional[HaselParameters]:
+    def parameters(self, values: Mapping[str, float]) -> HaselParameters | None:
         """The HaselParameters for the values (None with a custom builder)."""
         if isinstance(self.builder, DefaultBuilder):
             return self.builder.parameters(values)

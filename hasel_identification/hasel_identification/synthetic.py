@@ -8,16 +8,15 @@ mechanical corner (K_b / b, about 10 rad/s).
 """
 from __future__ import annotations
 
-from typing import Optional
-
 import numpy as np
+
 from hasel_model import HaselModel, HaselParameters, inputs
 
 from .dataset import Dataset
 from .simulation import simulate_tip
 
 
-def excitation(duration_s: float, dt_s: float = 1e-3, peak_v: float = 10e3, seed: Optional[int] = 0,
+def excitation(duration_s: float, dt_s: float = 1e-3, peak_v: float = 10e3, seed: int | None = 0,
                chirp_share: float = 0.35, f1_hz: float = 3.0) -> tuple:
     """Steps (both polarities) then a chirp, sampled at ``dt_s``.
 
@@ -59,7 +58,7 @@ def excitation(duration_s: float, dt_s: float = 1e-3, peak_v: float = 10e3, seed
 
 
 def synthetic_dataset(params: HaselParameters, t_s, voltage_v, noise_m: float = 20e-6,
-                      voltage_noise_v: float = 0.0, seed: Optional[int] = 0, dt_sim_s: float = 2e-3,
+                      voltage_noise_v: float = 0.0, seed: int | None = 0, dt_sim_s: float = 2e-3,
                       name: str = "synthetic", role: str = "estimation") -> Dataset:
     """A record simulated with ``params`` and white sensor noise.
 

@@ -3,12 +3,11 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
-from hasel_model import HaselParameters
 
 from hasel_identification import cli, io
 from hasel_identification.synthetic import excitation, synthetic_dataset
+from hasel_model import HaselParameters
 
 DT = 0.01  # coarse: this test checks the plumbing; recovery is test_identification_fit's job
 

@@ -2,8 +2,14 @@
 import numpy as np
 import pytest
 
-from hasel_identification import (DataError, Dataset, EmptyDataError, NaNSampleError,
-                                  NonMonotonicTimeError, UnitError)
+from hasel_identification import (
+    DataError,
+    Dataset,
+    EmptyDataError,
+    NaNSampleError,
+    NonMonotonicTimeError,
+    UnitError,
+)
 
 
 def _ds(n=101, dt=0.01, **kw):

@@ -19,10 +19,10 @@ truth; and the fit must report the K_b-b-gamma1 correlation.
 """
 import numpy as np
 import pytest
-from hasel_model import HaselModel, HaselParameters
 
 from hasel_identification import Dataset, FitSpec, identify, simulate_tip
 from hasel_identification.synthetic import excitation, synthetic_dataset
+from hasel_model import HaselModel, HaselParameters
 
 N_SUB = 1        # one subsystem: the same physics at a fraction of the cost
 DT = 0.005       # fit and data step, s (10 ms: the integrator fails to converge on some inputs)
@@ -33,7 +33,7 @@ FIVE = ("K_b", "b", "L", "gamma1", "gamma2")
 def _truth(seed):
     P = HaselParameters.default(N_SUB)
     f = np.random.default_rng(100 + seed).uniform(0.85, 1.2, len(FIVE))
-    return P, P.replace(**{k: float(P.values[k][0]) * x for k, x in zip(FIVE, f)})
+    return P, P.replace(**{k: float(P.values[k][0]) * x for k, x in zip(FIVE, f, strict=False)})
 
 
 @pytest.mark.timeout(900)
@@ -50,7 +50,8 @@ def test_recovers_the_five_parameters(seed):
     for name in FIVE:
         true = float(truth.values[name][0])
         est, sd = res.values[name], res.std_errors[name]
-        assert abs(est - true) < 4 * sd, f"{name}: {est:.6g} vs true {true:.6g} is {abs(est - true) / sd:.1f} sigma"
+        assert abs(est - true) < 4 * sd, \
+            f"{name}: {est:.6g} vs true {true:.6g} is {abs(est - true) / sd:.1f} sigma"
     # log-space covariance -> the identifiable combinations
     theta = np.array([res.values[n] for n in FIVE])
     true = np.array([float(truth.values[n][0]) for n in FIVE])

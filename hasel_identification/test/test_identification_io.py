@@ -2,8 +2,14 @@
 import numpy as np
 import pytest
 
-from hasel_identification import (CorruptDataError, Dataset, EmptyDataError, MissingChannelError,
-                                  NonMonotonicTimeError, io)
+from hasel_identification import (
+    CorruptDataError,
+    Dataset,
+    EmptyDataError,
+    MissingChannelError,
+    NonMonotonicTimeError,
+    io,
+)
 
 
 def _data(n=300, dt=1e-3, current=True):
@@ -38,7 +44,8 @@ def test_bag_round_trip_graph_format(tmp_path):
 
 def test_bag_missing_topic_lists_topics(tmp_path):
     bag = io.write_bag(tmp_path / "b", _data(), measurement_topic="/other/measurement")
-    with pytest.raises(MissingChannelError, match=r"no topic '/hasel/measurement'.*'/other/measurement'") as ei:
+    with pytest.raises(MissingChannelError,
+                       match=r"no topic '/hasel/measurement'.*'/other/measurement'") as ei:
         io.load(bag)
     assert ei.value.available == ["/other/measurement"]
     bag2 = io.write_bag(tmp_path / "c", _data())
@@ -48,6 +55,7 @@ def test_bag_missing_topic_lists_topics(tmp_path):
 
 def test_bag_empty_and_corrupt(tmp_path):
     from rosbags.rosbag2 import StoragePlugin, Writer
+
     from hasel_identification.io.bag import MEASUREMENT_TYPE, typestore
 
     empty = tmp_path / "empty"
@@ -70,6 +78,7 @@ def test_bag_empty_and_corrupt(tmp_path):
 def test_bag_non_monotonic_header_stamps(tmp_path):
     """Messages logged in order whose header stamps go back in time (a DAQ clock jump)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
+
     from hasel_identification.io.bag import MEASUREMENT_TYPE, typestore
 
     store = typestore()
@@ -93,7 +102,8 @@ def test_bag_non_monotonic_header_stamps(tmp_path):
 def test_csv_mapping_scale_and_errors(tmp_path):
     d = _data(current=False)
     f = tmp_path / "rec.csv"
-    lines = ["time;U_kV;x_mm"] + [f"{t};{v / 1e3};{x * 1e3}" for t, v, x in zip(d.t_s, d.voltage_v, d.tip_m)]
+    lines = ["time;U_kV;x_mm"] + [f"{t};{v / 1e3};{x * 1e3}"
+                                  for t, v, x in zip(d.t_s, d.voltage_v, d.tip_m, strict=True)]
     f.write_text("\n".join(lines))
     r = io.load(f, columns={"t_s": "time", "voltage_v": "U_kV", "tip_m": "x_mm"},
                 scale={"voltage_v": 1e3, "tip_m": 1e-3})

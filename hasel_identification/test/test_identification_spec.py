@@ -4,10 +4,10 @@ import pickle
 
 import numpy as np
 import pytest
-from hasel_model import HaselParameters
-from hasel_model.extensions import ModelElement
 
 from hasel_identification import ExtensionSpec, FitSpec, FitSpecError, uncertainty
+from hasel_model import HaselParameters
+from hasel_model.extensions import ModelElement
 
 
 class Tagged(ModelElement):

@@ -7,14 +7,20 @@ Pure numpy/scipy; imports no ROS. Entry points:
 >>> eq = EquilibriumSolver(model).for_tip(0.02)        # U* and x* for h* = 2 cm
 >>> res = simulate(model, t_s, voltage=eq.voltage_v)   # open-loop step
 """
-from .errors import (ConvergenceError, HaselModelError, InputError, ParameterError,
-                     StateError, UnreachableSetpointError)
-from .parameters import HaselParameters, READINGS, DEFAULT_READING, PER_SUBSYSTEM, SCALARS
-from .model import HaselModel
-from .equilibrium import EquilibriumSolver, Equilibrium
-from .integrators import FittedDiscreteGradient
-from .simulate import simulate, Plant, SimulationResult
 from . import inputs
+from .equilibrium import Equilibrium, EquilibriumSolver
+from .errors import (
+                     ConvergenceError,
+                     HaselModelError,
+                     InputError,
+                     ParameterError,
+                     StateError,
+                     UnreachableSetpointError,
+)
+from .integrators import FittedDiscreteGradient
+from .model import HaselModel
+from .parameters import DEFAULT_READING, PER_SUBSYSTEM, READINGS, SCALARS, HaselParameters
+from .simulate import Plant, SimulationResult, simulate
 
 __all__ = ["HaselParameters", "HaselModel", "READINGS", "DEFAULT_READING", "PER_SUBSYSTEM",
            "SCALARS", "EquilibriumSolver", "Equilibrium", "FittedDiscreteGradient", "simulate",

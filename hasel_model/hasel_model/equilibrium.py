@@ -47,12 +47,12 @@ class InvariantCurve:
                 grids.append((sol.t, sol.y[0]))
             th = np.concatenate([grids[0][0][::-1], grids[1][0][1:]])
             lp = np.concatenate([grids[0][1][::-1], grids[1][1][1:]])
-            dd = np.array([dl(a, [b])[0] for a, b in zip(th, lp)])
+            dd = np.array([dl(a, [b])[0] for a, b in zip(th, lp, strict=False)])
             self._splines.append(CubicHermiteSpline(th, lp, dd))
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
-        return np.array([s(t) for s, t in zip(self._splines, theta)])
+        return np.array([s(t) for s, t in zip(self._splines, theta, strict=False)])
 
 
 @dataclass(frozen=True)

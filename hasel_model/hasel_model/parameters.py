@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -151,7 +152,7 @@ class HaselParameters:
 
     # ---------------------------------------------------------- constructors
     @classmethod
-    def from_table(cls, n: int = 4, reading: str = DEFAULT_READING, **overrides) -> "HaselParameters":
+    def from_table(cls, n: int = 4, reading: str = DEFAULT_READING, **overrides) -> HaselParameters:
         """The paper's Table 1 for ``n`` identical subsystems under a named reading.
 
         Parameters
@@ -180,11 +181,11 @@ class HaselParameters:
         return cls(n=n, values=vals, reading=reading, **scal)
 
     @classmethod
-    def default(cls, n: int = 4) -> "HaselParameters":
+    def default(cls, n: int = 4) -> HaselParameters:
         """The project's chosen reading of the paper's table (see docs/model.md)."""
         return cls.from_table(n=n, reading=DEFAULT_READING)
 
-    def replace(self, **changes) -> "HaselParameters":
+    def replace(self, **changes) -> HaselParameters:
         """A copy with some parameters changed (validated again)."""
         vals = dict(self.values)
         scal = {"eps0": self.eps0, "g": self.g}
@@ -213,7 +214,7 @@ class HaselParameters:
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "HaselParameters":
+    def from_dict(cls, data: Mapping[str, Any]) -> HaselParameters:
         """Inverse of :meth:`to_dict`. Unknown keys raise :class:`ParameterError`."""
         if not isinstance(data, Mapping):
             raise ParameterError(f"parameters must be a mapping, got {type(data).__name__}")
@@ -239,7 +240,7 @@ class HaselParameters:
         Path(path).write_text(yaml.safe_dump(d, sort_keys=False))
 
     @classmethod
-    def load_yaml(cls, path) -> "HaselParameters":
+    def load_yaml(cls, path) -> HaselParameters:
         """Read parameters written by :meth:`save_yaml` (or by hasel-identify)."""
         import yaml
 
@@ -257,7 +258,7 @@ class HaselParameters:
     def __repr__(self) -> str:
         return f"HaselParameters(n={self.n}, reading={self.reading!r})"
 
-    def allclose(self, other: "HaselParameters", rtol: float = 1e-12) -> bool:
+    def allclose(self, other: HaselParameters, rtol: float = 1e-12) -> bool:
         """True when both parameter sets agree to ``rtol``."""
         return (self.n == other.n and math.isclose(self.eps0, other.eps0, rel_tol=rtol)
                 and math.isclose(self.g, other.g, rel_tol=rtol)

@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from hasel_model import HaselModel, HaselParameters

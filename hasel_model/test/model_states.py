@@ -1,5 +1,4 @@
 """Random valid states for the model tests."""
-import numpy as np
 
 
 def random_state(model, rng):

@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from hasel_model import (EquilibriumSolver, HaselModel, HaselParameters, InputError, Plant,
-                         inputs, simulate)
+from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, InputError, Plant, inputs, simulate
 from hasel_model.fast import FastSimulator
 from hasel_model.integrators.reference import solve_reference
 

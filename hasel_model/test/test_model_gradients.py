@@ -1,8 +1,8 @@
 """Analytic gradients against finite differences; structure of J, R, g."""
 import numpy as np
 import pytest
-
 from model_states import random_state
+
 from hasel_model import HaselModel, HaselParameters
 
 
@@ -21,7 +21,7 @@ def fd_gradient(model, x, rel=1e-4):
         r = 0.5 if blk in ("p", "phi", "Q") else rel
         h = r * abs(x[i])
 
-        def H(dx):
+        def H(dx, i=i, keys=keys):
             e = np.zeros(model.size)
             e[i] = dx
             p = model.energy_parts(x + e)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from hasel_model import HaselParameters, ParameterError, READINGS
+from hasel_model import READINGS, HaselParameters, ParameterError
 
 
 def test_table_values_in_si_and_readings():

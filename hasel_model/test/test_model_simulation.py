@@ -2,8 +2,16 @@
 import numpy as np
 import pytest
 
-from hasel_model import (EquilibriumSolver, HaselModel, HaselParameters, InputError, StateError,
-                         UnreachableSetpointError, inputs, simulate)
+from hasel_model import (
+    EquilibriumSolver,
+    HaselModel,
+    HaselParameters,
+    InputError,
+    StateError,
+    UnreachableSetpointError,
+    inputs,
+    simulate,
+)
 
 
 def _balance_error(res):

@@ -1,1 +1,3 @@
-"""Simulated HASEL plant node with a sensor model (noise, quantisation, latency); publishes what the real rig driver publishes."""
+"""Simulated HASEL plant node with a sensor model (noise, quantisation, latency).
+
+It publishes what the real rig driver publishes."""

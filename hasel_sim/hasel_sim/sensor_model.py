@@ -178,7 +178,7 @@ class SensorConfig:
             raise TypeError(f"current_wired must be a bool, got {self.current_wired!r}")
 
     @classmethod
-    def ideal(cls) -> "SensorConfig":
+    def ideal(cls) -> SensorConfig:
         """No noise, no quantisation, no latency, unlimited range."""
         exact = dict(noise_v_rms=0.0, sensor_noise_si_rms=0.0, adc_bits=0, latency_s=0.0,
                      input_range_v=1e300, valid_range_v=1e300, offset_si=0.0)
@@ -187,7 +187,7 @@ class SensorConfig:
                    current=replace(base.current, **exact))
 
     @classmethod
-    def from_flat(cls, values: dict) -> "SensorConfig":
+    def from_flat(cls, values: dict) -> SensorConfig:
         """Build from flat keys ``<channel>_<field>`` (the sim node's ROS parameters).
 
         Example: ``{"tip_noise_v_rms": 1e-3, "voltage_latency_s": 0.0,

@@ -6,8 +6,12 @@ import pytest
 from hasel_driver.safety import GuardConfig
 from hasel_model import HaselModel, HaselParameters
 from hasel_model.extensions import ModelElement
-from hasel_sim.plant_factory import (UnknownExtensionError, available_extensions, build_model,
-                                     parse_extension_params)
+from hasel_sim.plant_factory import (
+    UnknownExtensionError,
+    available_extensions,
+    build_model,
+    parse_extension_params,
+)
 from hasel_sim.sensor_model import SensorConfig
 from hasel_sim.sim_core import SimRig
 

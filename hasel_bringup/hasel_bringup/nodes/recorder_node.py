@@ -67,11 +67,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
-from ..bag_writer import BagWriter
-from ..graph_topics import DEFAULT_RECORDED, resolve_topics
 from hasel_driver.nodes.spin import executor_name, spin, start_node
 from hasel_sim.nodes.ready import READY_QOS, RECORDER_READY_TOPIC
 from hasel_sim.nodes.ros_params import declare_table
+
+from ..bag_writer import BagWriter
+from ..graph_topics import DEFAULT_RECORDED, resolve_topics
 
 PARAMETERS = {
     "topics": (list, "topics to record: '/name' (known graph topic) or '/name=pkg/msg/Type'; "
@@ -227,7 +228,7 @@ class RecorderNode(Node):
         if self.batched:
             try:
                 self.take_waiting()       # what arrived since the last take
-            except Exception as exc:  # noqa: BLE001 - a context shut down under us
+            except Exception as exc:
                 print(f"recorder: last take failed: {exc}", flush=True)
         counts = self.writer.close()
         print(f"recorder: COUNTS {json.dumps(counts)}", flush=True)

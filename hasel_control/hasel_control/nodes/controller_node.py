@@ -61,8 +61,8 @@ from hasel_interfaces.srv import SetTipPosition
 from hasel_model import HaselModel, HaselParameters
 
 from .. import Gains, IdaPbcController
-from ..gains import NODE_RATE_GAINS
 from ..errors import ControlError, InvalidStateError, UnreachableSetpointError
+from ..gains import NODE_RATE_GAINS
 
 ESTIMATE_TOPIC = "/hasel/state_estimate"
 COMMAND_TOPIC = "/hasel/voltage_command"
@@ -221,7 +221,7 @@ class ControllerNode(Node):
         def run():
             try:
                 spin(ex, self.context, stop=self._setpoint_stop)
-            except BaseException:  # noqa: BLE001 - shutdown (SIGINT/SIGTERM) or exit
+            except BaseException:
                 pass
             finally:
                 ex.shutdown(timeout_sec=0.1)
@@ -401,7 +401,7 @@ def main(args=None) -> int:
         spin(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         if rclpy.ok():
             print(f"hasel_controller: {type(exc).__name__}: {exc}", file=sys.stderr)
             rc = 1
@@ -413,7 +413,7 @@ def main(args=None) -> int:
         try:
             executor.shutdown(timeout_sec=0.5)
             node.destroy_node()
-        except Exception:  # noqa: BLE001 - context already shut down at exit
+        except Exception:
             pass
         rclpy.try_shutdown()
     return rc

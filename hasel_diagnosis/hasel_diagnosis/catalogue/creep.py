@@ -22,6 +22,7 @@ K_c z^2 / 2. J couples z and p: dz/dt = dH/dp - dH/dz / b_c and the torque
 from __future__ import annotations
 
 import numpy as np
+
 from hasel_model.extensions import ModelElement
 
 from .spec import ParamSpec, check_params

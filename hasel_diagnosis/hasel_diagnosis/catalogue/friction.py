@@ -18,6 +18,7 @@ state-dependent dissipation; J is untouched.
 from __future__ import annotations
 
 import numpy as np
+
 from hasel_model.extensions import ModelElement
 
 from .spec import ParamSpec, check_params

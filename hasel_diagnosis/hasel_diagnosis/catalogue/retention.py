@@ -37,6 +37,7 @@ checks the (phi, Q, Q_r) rows above against this form).
 from __future__ import annotations
 
 import numpy as np
+
 from hasel_model.extensions import ModelElement
 
 from .spec import ParamSpec, check_params

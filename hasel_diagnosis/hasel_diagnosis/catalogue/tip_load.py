@@ -25,6 +25,7 @@ barely shows in the tip.
 from __future__ import annotations
 
 import numpy as np
+
 from hasel_model.extensions import ModelElement
 
 from .spec import ParamSpec, check_params

@@ -28,31 +28,31 @@ import time
 # Default to loopback-only discovery unless the operator chose otherwise.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-import rclpy  # noqa: E402
-from rcl_interfaces.msg import SetParametersResult  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import (  # noqa: E402
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand
+
+from ..backend import Backend, BackendError
+from ..modbus_daq import DaqConfig, ModbusDaqBackend
+from ..safety import OutputGuard
+from . import spin as spin_module
+from .output_params import GUARD_PARAMETERS, GUARD_PARAMS, declare_table, guard_config_from
+from .rig_topics import (
+    ARM_SERVICE,
+    COMMAND_QOS,
+    COMMAND_TOPIC,
+    ESTOP_SERVICE,
+    MEASUREMENT_QOS,
+    MEASUREMENT_TOPIC,
+    RESET_SERVICE,
+    STATUS_QOS,
+    STATUS_TOPIC,
 )
-from std_srvs.srv import Trigger  # noqa: E402
-
-from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand  # noqa: E402
-
-from ..backend import Backend, BackendError  # noqa: E402
-from ..modbus_daq import DaqConfig, ModbusDaqBackend  # noqa: E402
-from ..safety import OutputGuard  # noqa: E402
-from .output_params import (GUARD_PARAMETERS, GUARD_PARAMS, declare_table,  # noqa: E402,F401
-                            guard_config_from)
-
-from . import spin as spin_module  # noqa: E402
-from .spin import make_executor, spin  # noqa: E402
-from .rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC, ESTOP_SERVICE,  # noqa: E402,F401
-                         MEASUREMENT_QOS, MEASUREMENT_TOPIC, RESET_SERVICE, STATUS_QOS,
-                         STATUS_TOPIC)
+from .spin import make_executor, spin
 
 PARAMETERS = {
     "rate_hz": (500.0, "I/O loop rate: DAC write + sample + measurement publish, Hz",
@@ -167,7 +167,7 @@ class DriverNode(Node):
         self._link_up = False
         try:
             self.backend.close()
-        except Exception:  # noqa: BLE001
+        except Exception:
             pass
         self._next_reconnect_s = now + self.p["reconnect_period_s"]
         self._publish_status()
@@ -213,7 +213,7 @@ class DriverNode(Node):
         try:
             value = msg.voltage_v
             stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        except Exception as exc:  # noqa: BLE001 - never die on a bad message
+        except Exception as exc:
             value, stamp_ns = exc, 0
         if (self.p["drop_commands_stamped_before_arm"] and stamp_ns
                 and stamp_ns < self._armed_at_ns):
@@ -301,7 +301,7 @@ class DriverNode(Node):
         self._last_status_key = (s.armed, s.estop_latched, s.fault)
         try:
             self.pub_status.publish(msg)
-        except Exception:  # noqa: BLE001 - context already shut down at exit
+        except Exception:
             pass
 
     # ------------------------------------------------------------ exit
@@ -332,7 +332,7 @@ class DriverNode(Node):
             time.sleep(min(0.01, 1.0 / self.p["rate_hz"]))
         try:
             self.backend.close()
-        except Exception:  # noqa: BLE001
+        except Exception:
             pass
         if written:
             self.get_logger().info(f"exit ({reason}): output at 0 V")
@@ -361,7 +361,7 @@ def spin_safely(node: DriverNode, executor=None) -> int:
         reason = "SIGINT"
     except ExternalShutdownException:
         reason = "external shutdown (SIGTERM or context shutdown)"
-    except BaseException as exc:  # noqa: BLE001 - exception in a callback
+    except BaseException as exc:
         if not node.context.ok():
             # SIGTERM shut the context down while a callback was publishing
             reason = "external shutdown (SIGTERM or context shutdown)"
@@ -381,7 +381,7 @@ def main(args=None) -> int:
     rc = 0
     try:
         node = DriverNode()
-    except Exception as exc:  # noqa: BLE001 - bad parameters or DAQ config
+    except Exception as exc:
         print(f"hasel_driver: cannot start: {exc}", file=sys.stderr)
         rc = 1
     if node is not None:

@@ -120,7 +120,7 @@ def start_node(factory, tag: str):
     """
     try:
         node = factory()
-    except Exception as exc:  # noqa: BLE001 - bad parameters, files, configuration
+    except Exception as exc:
         print(f"{tag}: cannot start: {type(exc).__name__}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return None, None
@@ -162,7 +162,7 @@ def spin(executor, context, stop=None) -> None:
     while context.ok() and not (stop is not None and stop.is_set()):
         try:
             executor.spin_once(timeout_sec=IDLE_CHECK_S)
-        except Exception:  # noqa: BLE001
+        except Exception:
             if context.ok():
                 raise
             return   # the requested stop raced a callback: a clean exit

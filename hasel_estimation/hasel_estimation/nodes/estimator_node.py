@@ -21,20 +21,19 @@ import sys
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,  # noqa: E402
-                                ParameterDescriptor, SetParametersResult)
-from rclpy.executors import ExternalShutdownException  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from hasel_driver.nodes.spin import make_executor, spin  # noqa: E402
-from hasel_interfaces.msg import RigMeasurement, StateEstimate  # noqa: E402
-from hasel_model import HaselModel, HaselParameters  # noqa: E402
+from hasel_driver.nodes.spin import make_executor, spin
+from hasel_interfaces.msg import RigMeasurement, StateEstimate
+from hasel_model import HaselModel, HaselParameters
 
-from ..config import PARAMETERS, ConfigError, EstimatorConfig, check_value  # noqa: E402
-from ..ekf import EstimatorInputError, HaselEKF  # noqa: E402
+from ..config import PARAMETERS, ConfigError, EstimatorConfig, check_value
+from ..ekf import EstimatorInputError, HaselEKF
 
 MEASUREMENT_TOPIC = "/hasel/measurement"
 ESTIMATE_TOPIC = "/hasel/state_estimate"
@@ -183,7 +182,7 @@ def main(args=None) -> int:
         spin(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception as exc:  # noqa: BLE001 - bad parameters at start-up
+    except Exception as exc:
         if node is not None and not rclpy.ok():
             # a callback raced the SIGINT/SIGTERM shutdown ("publisher's context is
             # invalid"): the node was asked to stop, so this is a clean exit

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable, Optional
 
 import numpy as np
 
@@ -45,7 +45,7 @@ def msg_dirs() -> list:
     return dirs
 
 
-def _msg_text(msgtype: str) -> Optional[str]:
+def _msg_text(msgtype: str) -> str | None:
     short = msgtype.split("/")[-1]
     for d in msg_dirs():
         f = d / f"{short}.msg"
@@ -54,7 +54,7 @@ def _msg_text(msgtype: str) -> Optional[str]:
     return None
 
 
-def typestore(extra_defs: Optional[dict] = None):
+def typestore(extra_defs: dict | None = None):
     """A Jazzy typestore with the hasel_interfaces messages registered.
 
     Parameters
@@ -96,7 +96,7 @@ def _stamp_ns(msg) -> int:
 
 def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: str = COMMAND_TOPIC,
              voltage_source: str = "measurement", time_source: str = "header",
-             name: Optional[str] = None, role: str = "estimation") -> Dataset:
+             name: str | None = None, role: str = "estimation") -> Dataset:
     """Load a rosbag2 bag (folder, ``.mcap`` or ``.db3``) into a :class:`Dataset`.
 
     Parameters
@@ -164,7 +164,8 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
         rows = []
         cmds = []
         try:
-            for conn, log_ns, raw in reader.messages(connections=meas + (cmd if voltage_source == "command" else [])):
+            wanted = meas + (cmd if voltage_source == "command" else [])
+            for conn, log_ns, raw in reader.messages(connections=wanted):
                 msg = store.deserialize_cdr(raw, conn.msgtype)
                 ts = _stamp_ns(msg) if time_source == "header" else int(log_ns)
                 if conn.topic == measurement_topic:
@@ -210,7 +211,7 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
     return Dataset(t_s=t, voltage_v=v, tip_m=a[:, 0], current_a=current, name=label, role=role, meta=meta)
 
 
-def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Optional[Iterable] = None,
+def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Iterable | None = None,
               measurement_topic: str = MEASUREMENT_TOPIC, command_topic: str = COMMAND_TOPIC) -> Path:
     """Write a dataset as a rosbag2 MCAP bag in the graph's format.
 

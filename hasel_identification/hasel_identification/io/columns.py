@@ -19,7 +19,7 @@ Example: a dSPACE export with columns ``time``, ``U_kV``, ``x_mm`` reads with
 """
 from __future__ import annotations
 
-from typing import Mapping, Optional
+from collections.abc import Mapping
 
 from ..errors import DataError
 
@@ -27,7 +27,7 @@ CHANNELS = ("t_s", "voltage_v", "tip_m", "current_a")
 REQUIRED = ("t_s", "voltage_v", "tip_m")
 
 
-def resolve(columns: Optional[Mapping[str, str]], scale: Optional[Mapping[str, float]]):
+def resolve(columns: Mapping[str, str] | None, scale: Mapping[str, float] | None):
     """Full ``(names, factors)`` dicts from partial user mappings (checked)."""
     names = {c: c for c in CHANNELS}
     for k, v in (columns or {}).items():
@@ -48,7 +48,7 @@ def resolve(columns: Optional[Mapping[str, str]], scale: Optional[Mapping[str, f
     return names, factors
 
 
-def parse_mapping(text: Optional[str], what: str = "mapping") -> dict:
+def parse_mapping(text: str | None, what: str = "mapping") -> dict:
     """Parse ``"t_s=time,tip_m=x_mm"`` (CLI form) into a dict."""
     out = {}
     if not text:

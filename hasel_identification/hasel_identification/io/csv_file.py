@@ -6,18 +6,18 @@ Column names follow :mod:`hasel_identification.io.columns`.
 from __future__ import annotations
 
 import csv
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping, Optional
 
 import numpy as np
 
 from ..dataset import Dataset
-from ..errors import CorruptDataError, DataError, EmptyDataError, MissingChannelError
+from ..errors import CorruptDataError, EmptyDataError, MissingChannelError
 from .columns import REQUIRED, resolve
 
 
-def read_csv(path, columns: Optional[Mapping[str, str]] = None, scale: Optional[Mapping[str, float]] = None,
-             name: Optional[str] = None, role: str = "estimation") -> Dataset:
+def read_csv(path, columns: Mapping[str, str] | None = None, scale: Mapping[str, float] | None = None,
+             name: str | None = None, role: str = "estimation") -> Dataset:
     """Load a CSV file into a :class:`Dataset`.
 
     Parameters

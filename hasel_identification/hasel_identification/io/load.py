@@ -1,8 +1,8 @@
 """Load any supported recording by its file type."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping, Optional
 
 from ..dataset import Dataset
 from ..errors import CorruptDataError
@@ -11,8 +11,8 @@ from .csv_file import read_csv
 from .matfile import read_mat
 
 
-def load(path, columns: Optional[Mapping[str, str]] = None, scale: Optional[Mapping[str, float]] = None,
-         name: Optional[str] = None, role: str = "estimation", **bag_options) -> Dataset:
+def load(path, columns: Mapping[str, str] | None = None, scale: Mapping[str, float] | None = None,
+         name: str | None = None, role: str = "estimation", **bag_options) -> Dataset:
     """Load a bag (folder with ``metadata.yaml``, ``.mcap``, ``.db3``), ``.csv`` or ``.mat``.
 
     ``columns``/``scale`` apply to CSV and .mat (see

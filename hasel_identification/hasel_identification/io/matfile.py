@@ -6,8 +6,8 @@ MATLAB v7.3 files are HDF5 and are not read: re-save with ``save -v7``.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping, Optional
 
 import numpy as np
 
@@ -16,8 +16,8 @@ from ..errors import CorruptDataError, MissingChannelError
 from .columns import REQUIRED, resolve
 
 
-def read_mat(path, variables: Optional[Mapping[str, str]] = None, scale: Optional[Mapping[str, float]] = None,
-             name: Optional[str] = None, role: str = "estimation") -> Dataset:
+def read_mat(path, variables: Mapping[str, str] | None = None, scale: Mapping[str, float] | None = None,
+             name: str | None = None, role: str = "estimation") -> Dataset:
     """Load a ``.mat`` file into a :class:`Dataset`.
 
     Parameters

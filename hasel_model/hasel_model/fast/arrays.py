@@ -106,7 +106,7 @@ def _integrate_curve(L_v: float, L_p: float, grid: np.ndarray):
         if not sol.success:
             raise RuntimeError(f"invariant curve l_p = f(theta) failed: {sol.message}")
         lp[sl] = sol.y[0]
-    dl = np.array([_d_of(a, b, L_v) for a, b in zip(grid, lp)])
+    dl = np.array([_d_of(a, b, L_v) for a, b in zip(grid, lp, strict=False)])
     return lp, dl
 
 

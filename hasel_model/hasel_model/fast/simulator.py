@@ -39,7 +39,7 @@ class FastRun:
     tip_m: np.ndarray
     step_times_s: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
-    simulator: "FastSimulator" = field(default=None, repr=False)
+    simulator: FastSimulator = field(default=None, repr=False)
     knots: tuple | None = field(default=None, repr=False)
 
     @property
@@ -215,7 +215,6 @@ class FastSimulator:
         self.restart_v = RESTART_V
         self.rejac_v = REJAC_V
         self.du_jump_nm = float(du_jump_nm)
-        M = self.B[-1]
         # typical magnitudes of the rows: theta, p (see below), phi (L * 1 kV / (R + r_L)),
         # creep deflection, retained charge
         # p's scale: an error dp of the momentum relaxes within M/b and moves theta by only

@@ -155,13 +155,11 @@ class FittedDiscreteGradient:
             A = JR[self.gidx[:, :, None], self.gidx[:, None, :]]
             stiff = [e.stiffness(sm, blk) for e in m.extensions for blk, _ in e.blocks(m.n)
                      if blk in e.electrical_blocks]
-            others = [getattr(e, "block_stiffness", None) for e in m.extensions
-                      for blk, _ in e.blocks(m.n) if blk not in e.electrical_blocks]
             key = np.concatenate([a_mean, A.ravel()] + [np.ravel(s) for s in stiff])
         else:
             geo_d = 2.0 * m.geometry._shell_area(sm["theta"], sm["l_p"])[0] / sm["l_p"]
             A = None
-            stiff, others = [], []
+            stiff = []
             key = np.concatenate([a_mean, geo_d])
         return key, a_mean, A, stiff, sm
 
@@ -183,7 +181,7 @@ class FittedDiscreteGradient:
     def _fit(self, x, xn):
         m = self.model
         key, a_mean, A, stiff, sm = self._step_values(x, xn)
-        n, G, h = m.n, self.G, self.h
+        n, G = m.n, self.G
         if A is None:
             A = self._base_A(key[n:])
         lam = np.empty((n, G))
@@ -249,16 +247,16 @@ class FittedDiscreteGradient:
             out.append(M.real)
         if np.any(bad):
             G = B.shape[1]
-            I = np.eye(G)
+            eye = np.eye(G)
             for i in np.nonzero(bad)[0]:
                 Z = np.zeros((2 * G, 2 * G))
                 Z[:G, :G] = B[i]
-                Z[:G, G:] = I
+                Z[:G, G:] = eye
                 eZ = expm(Z)
                 E, Phi = eZ[:G, :G], eZ[:G, G:]
-                out[0][i] = np.linalg.solve(E + I, E - I)
-                out[1][i] = 2.0 * np.linalg.solve(E + I, Phi)
-                out[2][i] = 0.5 * (E + I)
+                out[0][i] = np.linalg.solve(E + eye, E - eye)
+                out[1][i] = 2.0 * np.linalg.solve(E + eye, Phi)
+                out[2][i] = 0.5 * (E + eye)
         return out
 
     def _fit_mismatch(self, x, xn):

@@ -42,7 +42,7 @@ def solve_reference(model, t_s, voltage, x0=None, d_u=None, d_a=None, method="Ra
     cuts = sorted({t[0], t[-1], *[float(b) for b in breakpoints if t[0] < b < t[-1]]})
     X = np.empty((t.size, model.size))
     X[0] = x
-    for a, b in zip(cuts[:-1], cuts[1:]):
+    for a, b in zip(cuts[:-1], cuts[1:], strict=False):
         sel = (t > a) & (t <= b)
         t_eval = np.unique(np.append(t[sel], b))
         sol = solve_ivp(f, (a, b), x, method=method, rtol=rtol, atol=atol, max_step=max_step,

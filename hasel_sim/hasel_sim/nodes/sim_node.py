@@ -5,7 +5,8 @@ Publishes ``/hasel/measurement`` (RigMeasurement, at ``sensor_rate_hz``),
 ``/hasel/sim/ground_truth`` (StateEstimate, zero std); subscribes
 ``/hasel/voltage_command`` (VoltageCommand) and ``/hasel/sim/disturbance``
 (Disturbance: applied at once, or when the sim reaches its header stamp if that
-lies in the future -- so a scenario can schedule fig. 7 exactly); serves ``/hasel/output/arm|estop|reset`` (std_srvs/Trigger).
+lies in the future -- so a scenario can schedule fig. 7 exactly); serves
+``/hasel/output/arm|estop|reset`` (std_srvs/Trigger).
 Every voltage the plant sees comes out of the same
 :class:`hasel_driver.safety.OutputGuard` as on the real rig (constructed
 armed unless ``start_armed`` is false).
@@ -52,27 +53,32 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from hasel_driver.nodes.output_params import (GUARD_PARAMETERS, GUARD_PARAMS,  # noqa: F401
-                                              guard_config_from)
-from hasel_interfaces.msg import (Disturbance, OutputStatus, RigMeasurement, StateEstimate,
-                                  VoltageCommand)
+from hasel_driver.nodes.output_params import GUARD_PARAMETERS, GUARD_PARAMS, guard_config_from
+from hasel_driver.nodes.rig_topics import (
+    ARM_SERVICE,
+    COMMAND_QOS,
+    COMMAND_TOPIC,
+    ESTOP_SERVICE,
+    MEASUREMENT_QOS,
+    MEASUREMENT_TOPIC,
+    RESET_SERVICE,
+    STATUS_QOS,
+    STATUS_TOPIC,
+)
+from hasel_driver.nodes.spin import executor_name, spin, start_node
+from hasel_driver.nodes.wire import read_voltage_command, stamp_seconds
+from hasel_interfaces.msg import Disturbance, OutputStatus, RigMeasurement, StateEstimate, VoltageCommand
 
 from ..plant_factory import build_model, build_parameters
 from ..sensor_model import SensorConfig
 from ..sim_core import SimRig
 from .ready import READY_QOS
 from .ros_params import declare_table
-
-from hasel_driver.nodes.spin import executor_name, spin, start_node
-from hasel_driver.nodes.wire import read_voltage_command, stamp_seconds
-from hasel_driver.nodes.rig_topics import (ARM_SERVICE, COMMAND_QOS, COMMAND_TOPIC,  # noqa: F401
-                                          ESTOP_SERVICE, MEASUREMENT_QOS, MEASUREMENT_TOPIC,
-                                          RESET_SERVICE, STATUS_QOS, STATUS_TOPIC)
 
 TRUTH_TOPIC = "/hasel/sim/ground_truth"
 DISTURBANCE_TOPIC = "/hasel/sim/disturbance"
@@ -320,7 +326,7 @@ class SimNode(Node):
             # lock-step: the command answers sim time t if it reacts to the measurement
             # taken at t (or, without a measurement stamp, was computed at t)
             stamp_s = stamp_seconds(msg.measurement_stamp) or stamp_seconds(msg.stamp)
-        except Exception as exc:  # noqa: BLE001 - never die on a bad message
+        except Exception as exc:
             value, stamp_s = exc, -math.inf
         res = self.rig.command(value, self.guard_now())
         self._cmd_count += 1
