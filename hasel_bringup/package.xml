@@ -15,6 +15,9 @@
   <exec_depend>hasel_sim</exec_depend>
   <exec_depend>hasel_driver</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>launch</exec_depend>      <!-- launch/*.launch.py, *.launch.xml (ros2 launch) -->
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>launch_xml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

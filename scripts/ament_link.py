@@ -8,8 +8,11 @@ package folder given that has ``resource/<pkg>``, this creates symlinks (like
 
   <venv>/share/ament_index/resource_index/packages/<pkg> -> <pkg>/resource/<pkg>
   <venv>/share/<pkg>/package.xml                         -> <pkg>/package.xml
-  <venv>/share/<pkg>/{config,launch}                     -> <pkg>/{config,launch}
+  <venv>/share/<pkg>/{config,launch}/<file>              -> <pkg>/{config,launch}/<file>
   <venv>/lib/<pkg>/<exe>                                 -> <venv>/bin/<exe>
+
+``config`` and ``launch`` are real directories holding one link per file:
+ros2launch's search of ``share/<pkg>`` does not follow directory symlinks.
 
 the last one for every console script of the package, so executables are
 found where ``ros2 run`` looks for them. Idempotent.
@@ -32,6 +35,21 @@ def link(target: str, name: str) -> None:
     os.symlink(target, name)
 
 
+def link_files(src_dir: str, dst_dir: str) -> None:
+    """``dst_dir`` a real directory with a link per file of ``src_dir`` (stale links removed)."""
+    if os.path.islink(dst_dir):  # the directory link of earlier versions of this script
+        os.unlink(dst_dir)
+    if not os.path.isdir(src_dir):
+        return
+    os.makedirs(dst_dir, exist_ok=True)
+    names = {n for n in os.listdir(src_dir) if os.path.isfile(os.path.join(src_dir, n))}
+    for n in os.listdir(dst_dir):
+        if n not in names and os.path.islink(os.path.join(dst_dir, n)):
+            os.unlink(os.path.join(dst_dir, n))
+    for n in sorted(names):
+        link(os.path.join(src_dir, n), os.path.join(dst_dir, n))
+
+
 def main(pkg_dirs: list[str]) -> int:
     prefix = sys.prefix
     done = []
@@ -45,8 +63,7 @@ def main(pkg_dirs: list[str]) -> int:
         link(marker, os.path.join(prefix, "share", "ament_index", "resource_index", "packages", pkg))
         link(os.path.join(pkg_dir, "package.xml"), os.path.join(share, "package.xml"))
         for sub in ("config", "launch"):
-            if os.path.isdir(os.path.join(pkg_dir, sub)):
-                link(os.path.join(pkg_dir, sub), os.path.join(share, sub))
+            link_files(os.path.join(pkg_dir, sub), os.path.join(share, sub))
         try:
             eps = metadata.distribution(pkg).entry_points
         except metadata.PackageNotFoundError:

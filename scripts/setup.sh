@@ -51,6 +51,26 @@ if command -v flock >/dev/null; then
     flock 9
 fi
 
+# Nothing to do? One hash over every input of every step below (this script, the
+# requirements, the interface files, each package's setup files and the helper
+# scripts) against the one a complete run left: equal means the workspace is as
+# that run made it, and the whole setup is skipped (scripts/test.sh --fast).
+ALL_INPUTS=("${BASH_SOURCE[0]}" "$ROOT"/requirements/*.txt "$ROOT"/scripts/*.py)
+while IFS= read -r -d '' f; do ALL_INPUTS+=("$f"); done < <(
+    find "$ROOT"/hasel_* -maxdepth 1 -type f \( -name setup.py -o -name setup.cfg \
+         -o -name pyproject.toml -o -name package.xml -o -name CMakeLists.txt \) -print0 | sort -z)
+while IFS= read -r -d '' f; do ALL_INPUTS+=("$f"); done < <(
+    find "$ROOT/hasel_interfaces" -type f \( -name '*.msg' -o -name '*.srv' \) -print0 | sort -z)
+# names of the installed data files (share/<pkg>/config, launch: linked file by file)
+ALL_INPUTS+=("$ROOT"/hasel_*/config/* "$ROOT"/hasel_*/launch/*)
+ALL_HASH="$( (hash_of "${ALL_INPUTS[@]}"; "$BASE_PYTHON" -c 'import sys; print(sys.version)') \
+             | sha256sum | cut -d' ' -f1)"
+if stamp_is all "$ALL_HASH" && [[ -x "$VENV/bin/python" ]]; then
+    echo "==> [setup] nothing changed since the last complete setup: skipped ($((SECONDS - T0)) s)"
+    exit 0
+fi
+stamp_drop all
+
 step "virtual environment at .venv"
 PY="$VENV/bin/python"
 if [[ -x "$PY" ]] && "$PY" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null; then
@@ -167,4 +187,5 @@ AMENT_PREFIX_PATH="$VENV" OPENBLAS_NUM_THREADS=1 "$PY" -c \
     'from hasel_model.fast import warm_up; print(f"    compiled or loaded in {warm_up():.1f} s")'
 
 STEP="done"
+stamp_set all "$ALL_HASH"
 echo "==> [setup] workspace ready in .venv ($((SECONDS - T0)) s)"

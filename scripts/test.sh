@@ -5,6 +5,11 @@
 #   bash scripts/test.sh                 # everything
 #   bash scripts/test.sh -k roundtrip    # extra arguments go to pytest
 #   bash scripts/test.sh tests/test_interfaces_roundtrip.py   # only these paths
+#   bash scripts/test.sh --fast          # the core tier: -m "not graph and not slow"
+#
+# Tiers (markers, see conftest.py): `graph` tests start ROS 2 processes, `slow`
+# core tests take more than ~10 s. --fast skips both. ruff and mypy
+# (scripts/lint.sh) run before the tests in either case.
 #
 # Environment: HASEL_TEST_WORKERS (default 1 = serial: the graph system tests are
 #              timing-sensitive under CPU contention on 2 cores; 2 = xdist),
@@ -13,7 +18,15 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 
+FAST=0
+ARGS=()
+for a in "$@"; do
+    if [[ "$a" == "--fast" ]]; then FAST=1; else ARGS+=("$a"); fi
+done
+set -- "${ARGS[@]+"${ARGS[@]}"}"
+
 bash scripts/setup.sh
+bash scripts/lint.sh
 
 echo "==> [test] collecting test folders"
 TARGETS=()
@@ -44,18 +57,18 @@ export MPLBACKEND=Agg
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 export PYTHONDONTWRITEBYTECODE=1
 
+TIER=()
+if ((FAST)); then TIER=(-m "not graph and not slow"); fi
+
 WORKERS="${HASEL_TEST_WORKERS:-1}"
 PAR=()
 if [[ "$WORKERS" =~ ^[0-9]+$ ]] && ((WORKERS > 1)); then
     PAR=(-n "$WORKERS" --dist loadfile)
 fi
 
-echo "==> [test] ruff check (configuration: pyproject.toml)"
-"$ROOT/.venv/bin/ruff" check "$ROOT"
-
-echo "==> [test] pytest ${PAR[*]} (per-test timeout ${HASEL_TEST_TIMEOUT:-180} s)"
+echo "==> [test] pytest ${PAR[*]} ${TIER[*]} (per-test timeout ${HASEL_TEST_TIMEOUT:-180} s)"
 set +e
-"$ROOT/.venv/bin/python" -m pytest "${PAR[@]}" --timeout="${HASEL_TEST_TIMEOUT:-180}" \
+"$ROOT/.venv/bin/python" -m pytest "${PAR[@]}" "${TIER[@]}" --timeout="${HASEL_TEST_TIMEOUT:-180}" \
     "${TARGETS[@]}" "$@"
 rc=$?
 set -e

@@ -28,7 +28,7 @@ Description format (see ``hasel_bringup/config/sim_graph.yaml``)::
     use_sim_time: true             # -p use_sim_time:=true for nodes without clock_source
     nodes:
       - name: sim                  # unique; also the key for --set name.param=value
-        exe: hasel_sim             # console script on PATH / next to this Python
+        exe: hasel_sim             # lib/<pkg>/<exe> on AMENT_PREFIX_PATH (or <pkg>/<exe>), else PATH
         params_file: pkg://hasel_sim/config/sim.yaml   # or a path (relative to the YAML)
         params: {real_time_factor: 0.0}
         args: []                   # extra command-line arguments
@@ -122,6 +122,23 @@ def resolve_path(ref: str, base_dir: Path) -> Path:
     return path if path.is_absolute() else (base_dir / path).resolve()
 
 
+def find_executable(exe: str) -> str | None:
+    """Where ``ros2 run`` would find ``exe``: ``<prefix>/lib/<pkg>/<exe>`` for each
+    prefix of AMENT_PREFIX_PATH (``exe`` may be ``<pkg>/<exe>`` to pick the package),
+    then next to this Python and on PATH (this workspace's .venv/bin)."""
+    pkg, _, name = exe.rpartition("/")
+    prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for prefix in prefixes:
+        for cand in ([prefix / "lib" / pkg / name] if pkg
+                     else sorted((prefix / "lib").glob(f"*/{name}"))):
+            if cand.is_file() and os.access(cand, os.X_OK):
+                return str(cand)
+    if pkg:
+        return None
+    here = Path(sys.executable).parent / name
+    return str(here) if here.exists() else shutil.which(name)
+
+
 def _param_literal(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -153,13 +170,11 @@ class NodeSpec:
     rt_priority: int = 0
 
     def argv(self, base_dir: Path, use_sim_time: bool, priorities: bool = True) -> list:
-        exe = self.exe
-        found = shutil.which(exe) or (
-            str(Path(sys.executable).parent / exe)
-            if (Path(sys.executable).parent / exe).exists() else None)
+        found = find_executable(self.exe)
         if found is None:
-            raise GraphError(f"node {self.name!r}: executable {exe!r} not found "
-                             "(run bash scripts/setup.sh?)")
+            raise GraphError(f"node {self.name!r}: executable {self.exe!r} not found in "
+                             "lib/<pkg>/ of AMENT_PREFIX_PATH, next to this Python, nor on PATH "
+                             "(run bash scripts/setup.sh, or source your ROS workspace?)")
         if isinstance(self.nice, bool) or not isinstance(self.nice, int) or \
                 not -20 <= self.nice <= 19:
             raise GraphError(f"node {self.name!r}: nice must be an integer in -20..19, got "

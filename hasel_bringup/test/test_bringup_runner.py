@@ -174,3 +174,20 @@ def test_controller_defaults_match_params_file():
             assert [float(x) for x in fileval[k]] == table[k]
         else:
             assert _same(fileval[k], table[k]), k
+
+
+def test_executables_are_found_in_lib_pkg_first(tmp_path, monkeypatch):
+    """As ``ros2 run`` does: <prefix>/lib/<pkg>/<exe> on AMENT_PREFIX_PATH, then PATH."""
+    from hasel_bringup.runner import find_executable
+    for pkg in ("pkg_a", "pkg_b"):
+        exe = tmp_path / "lib" / pkg / "tool"
+        exe.parent.mkdir(parents=True)
+        exe.write_text("#!/bin/sh\n")
+        exe.chmod(0o755)
+    (tmp_path / "lib" / "pkg_c").mkdir()
+    (tmp_path / "lib" / "pkg_c" / "not_exec").write_text("")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    assert find_executable("pkg_b/tool") == str(tmp_path / "lib" / "pkg_b" / "tool")
+    assert find_executable("tool") == str(tmp_path / "lib" / "pkg_a" / "tool")
+    assert find_executable("pkg_c/not_exec") is None
+    assert find_executable("pkg_z/tool") is None

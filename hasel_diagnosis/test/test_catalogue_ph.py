@@ -27,9 +27,6 @@ def test_structure_and_gradient(name):
     rng = np.random.default_rng(1)
     for _ in range(3):
         x = _state(model, rng)
-        JR = model.structure(x)
-        J = 0.5 * (JR - JR.T)
-        assert np.allclose(J, -J.T)
         model.check_structure(x)
         g = model.gradient(x)
         H0 = model.hamiltonian(x)

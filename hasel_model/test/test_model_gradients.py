@@ -60,9 +60,7 @@ def test_structure_is_port_hamiltonian(model4):
     rng = np.random.default_rng(3)
     for _ in range(5):
         x = random_state(model4, rng)
-        J = model4.interconnection(x)
         R = model4.dissipation(x)
-        np.testing.assert_allclose(J, -J.T, atol=0)
         assert np.linalg.eigvalsh(R).min() >= -1e-12 * np.abs(R).max()
         model4.check_structure(x)
         # the paper's matrix entries
