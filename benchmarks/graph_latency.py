@@ -37,7 +37,7 @@ them at the benchmark's own priority. The header line says which.
 tuning; the graph description pins nothing).
 
 ``--executor events|single`` sets ``HASEL_EXECUTOR`` for every node
-(``hasel_driver.nodes.spin``; default: the environment's, else events).
+(``hasel_ros.spin``; default: the environment's, else events).
 
 Ends with ``p99_latency_ms: X``.
 
@@ -57,12 +57,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from hasel_ros import names
+
 REPO = Path(__file__).resolve().parents[1]
 #: the measured window starts this long after the controller first reports "running"
 SETTLE_S = 2.0
 sys.path.insert(0, str(REPO / "tests"))
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+#: bag topics: the graph's names in the default namespace
+MEAS, CMD = names.absolute(names.MEASUREMENT), names.absolute(names.VOLTAGE_COMMAND)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 ECHO = r"""
@@ -70,7 +75,7 @@ import rclpy, sys
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from hasel_interfaces.msg import RigMeasurement, VoltageCommand
-from hasel_driver.nodes.spin import make_executor, spin
+from hasel_ros.spin import make_executor, spin
 rclpy.init()
 n = Node("echo")
 q = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -170,7 +175,7 @@ def main() -> int:
                     help="pin the sim to CPU 0 and every other node to CPU 1 (the graph "
                     "description itself pins nothing; docs/graph.md compares both)")
     args = ap.parse_args()
-    from hasel_driver.nodes.spin import EXECUTOR_ENV, executor_kind
+    from hasel_ros.spin import EXECUTOR_ENV, executor_kind
     if args.executor:
         os.environ[EXECUTOR_ENV] = args.executor
     kind = executor_kind()
@@ -178,8 +183,8 @@ def main() -> int:
     from graph_helpers import read_bag
     from ros_helpers import DomainLease, ros_env
 
-    from hasel_bringup.graph_topics import DEFAULT_RECORDED
     from hasel_bringup.runner import GraphDescription, GraphRunner, rt_allowed
+    from hasel_ros.names import DEFAULT_RECORDED
 
     lease = DomainLease()
     env = ros_env(lease.domain_id, {"ROS_LOG_DIR": tempfile.mkdtemp(prefix="hasel-bench-"),
@@ -219,7 +224,7 @@ def main() -> int:
         ctx = Context()
         rclpy.init(context=ctx, domain_id=lease.domain_id)
         node = rclpy.create_node("bench_setpoint", context=ctx)
-        cli = node.create_client(SetTipPosition, "/hasel/controller/set_tip_position")
+        cli = node.create_client(SetTipPosition, names.SET_TIP_POSITION)
         cli.wait_for_service(timeout_sec=30)
         req = SetTipPosition.Request()
         req.tip_m = 0.02
@@ -233,7 +238,7 @@ def main() -> int:
         # SETTLE_S, so that it measures the steady graph, not its start-up.
         from hasel_interfaces.msg import ControllerStatus
         running = []
-        node.create_subscription(ControllerStatus, "/hasel/controller/status",
+        node.create_subscription(ControllerStatus, names.CONTROLLER_STATUS,
                                  lambda m: running.append(1) if m.mode == "running" else None,
                                  10)
         deadline = time.monotonic() + 60.0
@@ -269,15 +274,15 @@ def main() -> int:
         return st.sec + st.nanosec * 1e-9
     def inside(stamp):
         return t_start <= t(stamp) <= t_end
-    cmds = [m for _, m in bag["/hasel/voltage_command"]
+    cmds = [m for _, m in bag[CMD]
             if t(m.measurement_stamp) > 0 and inside(m.measurement_stamp)]
     lat_ms = [(t(m.header.stamp) - t(m.measurement_stamp)) * 1e3 for m in cmds]
     # the rate counts the commands computed inside the window (header stamps), the
     # latency the commands reacting to samples taken inside it (measurement stamps);
     # the rate's commands are selected and spanned by the same stamp
-    cmd_t = sorted(t(m.header.stamp) for _, m in bag["/hasel/voltage_command"]
+    cmd_t = sorted(t(m.header.stamp) for _, m in bag[CMD]
                    if t(m.measurement_stamp) > 0 and inside(m.header.stamp))
-    meas_t = [t(m.header.stamp) for _, m in bag["/hasel/measurement"] if inside(m.header.stamp)]
+    meas_t = [t(m.header.stamp) for _, m in bag[MEAS] if inside(m.header.stamp)]
     span_c = cmd_t[-1] - cmd_t[0] if len(cmd_t) > 1 else float("nan")
     span_m = meas_t[-1] - meas_t[0] if len(meas_t) > 1 else float("nan")
     rate_c = (len(cmd_t) - 1) / span_c
@@ -287,8 +292,8 @@ def main() -> int:
         found = [re.search(pattern, line) for line in runner.output(name)]
         found = [int(m.group(1)) for m in found if m]
         return found[-1] if found else None
-    published = {"/hasel/measurement": said("sim", r"after (\d+) measurements"),
-                 "/hasel/voltage_command": said("controller", r"published (\d+) commands")}
+    published = {MEAS: said("sim", r"after (\d+) measurements"),
+                 CMD: said("controller", r"published (\d+) commands")}
     drops = {k: (v - len(bag[k])) if v is not None else None for k, v in published.items()}
 
     lost_line = [line for line in runner.output("recorder") if "recorder: LOST" in line]

@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
+  <exec_depend>hasel_ros</exec_depend>
   <exec_depend>hasel_control</exec_depend>
   <exec_depend>hasel_estimation</exec_depend>
   <exec_depend>hasel_sim</exec_depend>

@@ -11,7 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
-  <exec_depend>hasel_driver</exec_depend>  <!-- hasel_driver.nodes.spin: the shared executor helper -->
+  <exec_depend>hasel_ros</exec_depend>  <!-- the graph contract: names, QoS, parameters, spin -->
   <exec_depend>hasel_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -1,4 +1,4 @@
-"""The graph's executor choice (HASEL_EXECUTOR, hasel_driver.nodes.spin) and the
+"""The graph's executor choice (HASEL_EXECUTOR, hasel_ros.spin) and the
 truth stand-in's raw relay.
 
 * Under each executor a node process relays real messages, serves its
@@ -53,7 +53,7 @@ def test_relabel_rewrites_only_the_status():
 
 
 def test_executor_kind_is_validated(monkeypatch):
-    from hasel_driver.nodes.spin import EXECUTOR_ENV, executor_kind
+    from hasel_ros.spin import EXECUTOR_ENV, executor_kind
 
     monkeypatch.delenv(EXECUTOR_ENV, raising=False)
     assert executor_kind() == "events"

@@ -22,6 +22,7 @@ runs the graph's nominal rates.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import shutil
@@ -30,8 +31,20 @@ import sys
 import time
 from pathlib import Path
 
+from hasel_ros import names
+
 from .open_loop_player import open_loop_player
 from .runner import GraphDescription, GraphError, GraphRunner
+
+# the graph's topics in the default namespace (the main job runs there)
+_MEAS, _TRUTH, _OUT_STATUS, _CMD = (names.absolute(t) for t in (
+    names.MEASUREMENT, names.GROUND_TRUTH, names.OUTPUT_STATUS, names.VOLTAGE_COMMAND))
+
+
+def _startup_subscribers(**counts) -> str:
+    """The sim's ``startup_subscribers`` override from counts per topic."""
+    topics = {"meas": _MEAS, "truth": _TRUTH, "status": _OUT_STATUS, "clock": names.CLOCK}
+    return "sim.startup_subscribers=" + json.dumps([f"{topics[k]}={n}" for k, n in counts.items()])
 
 REPO = Path(__file__).resolve().parents[2]
 FAST_GRAPH = REPO / "hasel_bringup" / "config" / "sim_graph_fast.yaml"
@@ -103,11 +116,9 @@ def _ros_node(name: str):
 def run_open_loop(args, run_dir: Path) -> Path:
     """Sim + recorder driven by the in-process profile player; returns the bag path."""
     graph = _graph(args, run_dir, "open_loop", drop=("estimator", "controller"), sim_extra=[
-        'sim.startup_subscribers=["/hasel/measurement=2", "/hasel/sim/ground_truth=1", '
-        '"/clock=2"]',
+        _startup_subscribers(meas=2, truth=1, clock=2),
         # no estimator and no controller: the player (this process) publishes the commands
-        'recorder.require_publishers=["/hasel/measurement", "/hasel/sim/ground_truth", '
-        '"/hasel/output/status", "/hasel/voltage_command"]'])
+        "recorder.require_publishers=" + json.dumps([_MEAS, _TRUTH, _OUT_STATUS, _CMD])])
     runner = GraphRunner(graph, log_dir=run_dir / "logs_open_loop", echo=None)
     profile = open_loop_profile(args.open_loop_s)
     period = 1.0 / args.control_rate_hz
@@ -137,30 +148,25 @@ def run_open_loop(args, run_dir: Path) -> Path:
 
 def run_closed_loop(args, run_dir: Path) -> Path:
     """The fig. 7 scenario through sim + estimator + controller; returns the bag path."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
     from hasel_interfaces.msg import Disturbance
     from hasel_interfaces.srv import SetTipPosition
+    from hasel_ros import qos
 
-    sim_extra = []
     if args.estimator == "hasel":
-        sim_extra = ['sim.startup_subscribers=["/hasel/measurement=2", '
-                     '"/hasel/sim/ground_truth=1", "/hasel/output/status=1", "/clock=4"]']
+        sim_extra = [_startup_subscribers(meas=2, truth=1, status=1, clock=4)]
     else:
-        sim_extra = ['sim.startup_subscribers=["/hasel/measurement=1", '
-                     '"/hasel/sim/ground_truth=2", "/hasel/output/status=1", "/clock=4"]']
+        sim_extra = [_startup_subscribers(meas=1, truth=2, status=1, clock=4)]
     graph = _graph(args, run_dir, "closed_loop", sim_extra=sim_extra)
     runner = GraphRunner(graph, log_dir=run_dir / "logs_closed_loop", echo=None)
     ctx, node, ex = _ros_node("hasel_fig7_scenario")
     # (subscribed so that the sim's startup gate counts this node among /clock's users)
-    node.create_subscription(Clock, "/clock", lambda _c: None,
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    pub = node.create_publisher(Disturbance, "/hasel/sim/disturbance",
-                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(Clock, names.CLOCK, lambda _c: None, qos.CLOCK.sub)
+    pub = node.create_publisher(Disturbance, names.DISTURBANCE, qos.DISTURBANCE.pub)
     try:
         runner.start(only=["recorder", "estimator", "controller"])
-        client = node.create_client(SetTipPosition, "/hasel/controller/set_tip_position")
+        client = node.create_client(SetTipPosition, names.SET_TIP_POSITION)
         deadline = time.monotonic() + 60
         while not client.wait_for_service(timeout_sec=0.1):
             if time.monotonic() > deadline:
@@ -218,10 +224,10 @@ def summarise_closed_loop(bag: Path, setpoint_m: float) -> list:
     with Reader(bag) as reader:
         store = make_typestore([c.msgtype for c in reader.connections])
         for conn, _ts, raw in reader.messages():
-            if conn.topic == "/hasel/sim/ground_truth":
+            if conn.topic == _TRUTH:
                 m = store.deserialize_cdr(raw, conn.msgtype)
                 truth.append((_stamp_s(m.header.stamp), m.tip_m, m.voltage_v))
-            elif conn.topic == "/hasel/voltage_command":
+            elif conn.topic == _CMD:
                 volts.append(store.deserialize_cdr(raw, conn.msgtype).voltage_v)
 
     def tip_at(t):

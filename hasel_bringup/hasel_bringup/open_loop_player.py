@@ -12,12 +12,10 @@ def open_loop_player(node, profile, period_s: float = 0.01):
     list of ``(t_s, voltage_v)`` sent."""
     import math
 
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
     from hasel_interfaces.msg import RigMeasurement, VoltageCommand
+    from hasel_ros import names, qos
 
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    pub = node.create_publisher(VoltageCommand, "/hasel/voltage_command", qos)
+    pub = node.create_publisher(VoltageCommand, names.VOLTAGE_COMMAND, qos.VOLTAGE_COMMAND.pub)
     sent, last_slot = [], [None]
 
     def on_meas(m):
@@ -33,5 +31,5 @@ def open_loop_player(node, profile, period_s: float = 0.01):
         pub.publish(c)
         sent.append((t, c.voltage_v))
 
-    node.create_subscription(RigMeasurement, "/hasel/measurement", on_meas, qos)
+    node.create_subscription(RigMeasurement, names.MEASUREMENT, on_meas, qos.MEASUREMENT.sub)
     return sent

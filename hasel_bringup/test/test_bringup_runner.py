@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hasel_bringup.graph_topics import GRAPH_TOPICS, resolve_topics
 from hasel_bringup.runner import GraphDescription, GraphError, GraphRunner, NodeSpec
+from hasel_ros.names import DEFAULT_TOPICS as GRAPH_TOPICS
+from hasel_ros.names import resolve_topics
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -7,7 +7,7 @@ ROS clock at reception (sim time under ``use_sim_time``). On SIGINT or
 SIGTERM it drains the queue, closes the bag (metadata.yaml) and prints::
 
     recorder: BAG <path>
-    recorder: COUNTS {"/hasel/measurement": 10000, ...}
+    recorder: COUNTS {"<topic>": <messages>, ...}
 
 Parameters: ``topics`` (string list; ``/name`` for a known graph topic or
 ``/name=pkg/msg/Type``; default: every topic of docs/architecture.md),
@@ -64,15 +64,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
-from hasel_driver.nodes.spin import executor_name, spin, start_node
-from hasel_sim.nodes.ready import READY_QOS, RECORDER_READY_TOPIC
-from hasel_sim.nodes.ros_params import declare_table
+from hasel_ros import names, qos
+from hasel_ros.params import declare_table
+from hasel_ros.spin import executor_name, spin, start_node
 
 from ..bag_writer import BagWriter
-from ..graph_topics import DEFAULT_RECORDED, resolve_topics
 
 PARAMETERS = {
     "topics": (list, "topics to record: '/name' (known graph topic) or '/name=pkg/msg/Type'; "
@@ -85,7 +83,7 @@ PARAMETERS = {
     "require_publishers": (list, "recorded topics that must each have >= 1 matched publisher "
                            "before ready_topic says true (the lock-step sim waits for it); "
                            "empty = ready at once", None, True),
-    "ready_topic": (RECORDER_READY_TOPIC, "std_msgs/Bool, transient local: false until every "
+    "ready_topic": (names.RECORDER_READY, "std_msgs/Bool, transient local: false until every "
                     "require_publishers subscription is matched, then true", None, True),
     "take_period_s": (0.01, "real time: take every waiting message each this often (wall), s; "
                       "0 = a callback per message (always so under use_sim_time)",
@@ -107,11 +105,14 @@ class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__("hasel_recorder", **kwargs)
         self.p = declare_table(self, PARAMETERS)
-        topics = resolve_topics(self.p["topics"] or DEFAULT_RECORDED)
+        # the bag holds the resolved (absolute) names: /hasel/... in the default namespace
+        topics = {self.resolve_topic_name(t): kind for t, kind in
+                  names.resolve_topics(self.p["topics"] or names.DEFAULT_RECORDED).items()}
         name = self.p["bag_name"] or time.strftime("hasel_%Y%m%d_%H%M%S")
         self.bag_path = os.path.abspath(os.path.join(self.p["output_dir"], name))
         self.writer = BagWriter(self.bag_path, topics)
-        required = [str(t).strip() for t in self.p["require_publishers"] if str(t).strip()]
+        required = [self.resolve_topic_name(str(t).strip())
+                    for t in self.p["require_publishers"] if str(t).strip()]
         unknown = sorted(set(required) - set(topics))
         if unknown:
             raise ValueError(f"require_publishers {unknown} are not recorded topics "
@@ -126,20 +127,16 @@ class RecorderNode(Node):
         owner = self._reader or self
         self.subs = {}
         for topic, msgtype in topics.items():
-            qos = QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=(DurabilityPolicy.TRANSIENT_LOCAL
-                                         if topic == "/hasel/output/status"
-                                         else DurabilityPolicy.VOLATILE))
+            profile = qos.recorder_qos(topic, depth, self.get_namespace())
             events = (SubscriptionEventCallbacks(matched=lambda _info: self._check_ready())
                       if topic in required and not self.batched else None)
             self.subs[topic] = owner.create_subscription(
-                _import_type(msgtype), topic, self._callback(topic), qos, raw=True,
+                _import_type(msgtype), topic, self._callback(topic), profile, raw=True,
                 event_callbacks=events)
         self.required = required
         self.ready = False
         self._t0 = time.monotonic()
-        self.pub_ready = self.create_publisher(Bool, self.p["ready_topic"], READY_QOS)
+        self.pub_ready = self.create_publisher(Bool, self.p["ready_topic"], qos.READY.pub)
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
         print(f"recorder: BAG {self.bag_path}", flush=True)
         # wall-clock timers: under use_sim_time, sim time does not run before the sim starts

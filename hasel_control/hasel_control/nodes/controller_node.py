@@ -33,7 +33,7 @@ thread, so the control loop keeps its rate while it does: it lives on a
 companion node ``hasel_controller_setpoint`` in the same process, spun by its
 own SingleThreadedExecutor in a background thread, while the control node
 (estimates, timer, parameters) runs on the executor that ``HASEL_EXECUTOR``
-chooses (``hasel_driver.nodes.spin``; default the EventsExecutor, which is
+chooses (``hasel_ros.spin``; default the EventsExecutor, which is
 single-threaded and takes no ``async`` callbacks).
 
 Run::
@@ -51,35 +51,25 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from hasel_driver.nodes.output_params import descriptor
-from hasel_driver.nodes.spin import executor_name, spin, start_node
-from hasel_driver.nodes.wire import WireError, read_state_estimate, stamp_seconds
 from hasel_interfaces.msg import ControllerStatus, StateEstimate, VoltageCommand
 from hasel_interfaces.srv import SetTipPosition
 from hasel_model import HaselModel, HaselParameters
+from hasel_ros import names, qos
+from hasel_ros.params import descriptor
+from hasel_ros.spin import executor_name, spin, start_node
+from hasel_ros.wire import WireError, read_state_estimate, stamp_seconds
 
 from .. import Gains, IdaPbcController
 from ..errors import ControlError, InvalidStateError, UnreachableSetpointError
 from ..gains import NODE_RATE_GAINS
 
-ESTIMATE_TOPIC = "/hasel/state_estimate"
-COMMAND_TOPIC = "/hasel/voltage_command"
-STATUS_TOPIC = "/hasel/controller/status"
-SETPOINT_SERVICE = "/hasel/controller/set_tip_position"
-
-#: Reliable, keep-last 1000 (2 s at 500 Hz): a CPU-starved recorder loses nothing
-#: (see hasel_driver.nodes.rig_topics.MEASUREMENT_QOS).
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-#: The estimate subscription keeps the newest two estimates: a controller that fell
-#: behind acts on the latest state, not on a backlog of old ones (each of which would
-#: give a command that reacts to a stale sample); two, not one, so that when both
-#: estimates of a period arrive while the law runs the period still gets its command
-#: (with one, the next period's estimate overwrote them: a third of the missed periods
-#: in benchmarks/graph_latency.py). Reliable, so it matches the estimator's reliable
-#: publisher; the recorder has its own deep queue.
-ESTIMATE_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
+ESTIMATE_TOPIC = names.STATE_ESTIMATE
+COMMAND_TOPIC = names.VOLTAGE_COMMAND
+STATUS_TOPIC = names.CONTROLLER_STATUS
+SETPOINT_SERVICE = names.SET_TIP_POSITION
+QOS = qos.VOLTAGE_COMMAND.pub          # commands and status: reliable, keep-last 1000
+ESTIMATE_QOS = qos.STATE_ESTIMATE.sub  # the newest two estimates (hasel_ros.qos)
 
 GAIN_PARAMS = ("K_b_tilde", "K_tilde", "K_phi_tilde", "K_Q_tilde", "r55", "K_int",
                "integral_action")
@@ -134,7 +124,7 @@ class EstimateError(ValueError):
 
 def state_from_estimate(msg, n: int) -> np.ndarray:
     """The 5n state vector [theta, l_p, p, phi, Q] of a StateEstimate message (or of
-    the :class:`hasel_driver.nodes.wire.StateEstimateFields` read from its bytes).
+    the :class:`hasel_ros.wire.StateEstimateFields` read from its bytes).
 
     Raises
     ------

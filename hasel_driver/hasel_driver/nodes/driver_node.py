@@ -35,24 +35,21 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand
+from hasel_ros import names, qos
+from hasel_ros import spin as spin_module
+from hasel_ros.params import declare_table
+from hasel_ros.spin import make_executor, spin
 
 from ..backend import Backend, BackendError
 from ..modbus_daq import DaqConfig, ModbusDaqBackend
 from ..safety import OutputGuard
-from . import spin as spin_module
-from .output_params import GUARD_PARAMETERS, GUARD_PARAMS, declare_table, guard_config_from
-from .rig_topics import (
-    ARM_SERVICE,
-    COMMAND_QOS,
-    COMMAND_TOPIC,
-    ESTOP_SERVICE,
-    MEASUREMENT_QOS,
-    MEASUREMENT_TOPIC,
-    RESET_SERVICE,
-    STATUS_QOS,
-    STATUS_TOPIC,
-)
-from .spin import make_executor, spin
+from .output_params import GUARD_PARAMETERS, GUARD_PARAMS, guard_config_from
+
+MEASUREMENT_TOPIC, COMMAND_TOPIC, STATUS_TOPIC = (names.MEASUREMENT, names.VOLTAGE_COMMAND,
+                                                  names.OUTPUT_STATUS)
+ARM_SERVICE, ESTOP_SERVICE, RESET_SERVICE = names.OUTPUT_ARM, names.OUTPUT_ESTOP, names.OUTPUT_RESET
+MEASUREMENT_QOS, COMMAND_QOS, STATUS_QOS = (qos.MEASUREMENT.pub, qos.VOLTAGE_COMMAND.sub,
+                                            qos.OUTPUT_STATUS.pub)
 
 PARAMETERS = {
     "rate_hz": (500.0, "I/O loop rate: DAC write + sample + measurement publish, Hz",

@@ -26,22 +26,19 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from hasel_driver.nodes.spin import make_executor, spin
 from hasel_interfaces.msg import RigMeasurement, StateEstimate
 from hasel_model import HaselModel, HaselParameters
+from hasel_ros import names, qos
+from hasel_ros.spin import make_executor, spin
 
 from ..config import PARAMETERS, ConfigError, EstimatorConfig, check_value
 from ..ekf import EstimatorInputError, HaselEKF
 
-MEASUREMENT_TOPIC = "/hasel/measurement"
-ESTIMATE_TOPIC = "/hasel/state_estimate"
-# Measurements: reliable keep-last 200 (0.2 s at 1 kHz).
-QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-# Estimates: keep-last 1000, as hasel_driver.nodes.rig_topics.MEASUREMENT_QOS: a
-# CPU-starved reader (the recorder) is not overrun by the writer's history.
-PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+MEASUREMENT_TOPIC = names.MEASUREMENT
+ESTIMATE_TOPIC = names.STATE_ESTIMATE
+QOS = qos.MEASUREMENT.sub         # reliable keep-last 200
+PUB_QOS = qos.STATE_ESTIMATE.pub  # reliable keep-last 1000
 
 #: node-only parameters: name -> (default, description)
 NODE_PARAMETERS = {

@@ -20,13 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
+from hasel_ros import names
+
 from ..dataset import Dataset
 from ..errors import CorruptDataError, DataError, EmptyDataError, MissingChannelError
 
-MEASUREMENT_TOPIC = "/hasel/measurement"
-COMMAND_TOPIC = "/hasel/voltage_command"
-MEASUREMENT_TYPE = "hasel_interfaces/msg/RigMeasurement"
-COMMAND_TYPE = "hasel_interfaces/msg/VoltageCommand"
+# the graph's names in the default namespace (hasel_ros.names: one definition)
+MEASUREMENT_TOPIC = names.absolute(names.MEASUREMENT)
+COMMAND_TOPIC = names.absolute(names.VOLTAGE_COMMAND)
+MEASUREMENT_TYPE = names.TOPIC_TYPES[names.MEASUREMENT]
+COMMAND_TYPE = names.TOPIC_TYPES[names.VOLTAGE_COMMAND]
 VOLTAGE_SOURCES = ("measurement", "command")
 
 

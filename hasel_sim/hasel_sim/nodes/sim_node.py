@@ -53,37 +53,27 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from hasel_driver.nodes.output_params import GUARD_PARAMETERS, GUARD_PARAMS, guard_config_from
-from hasel_driver.nodes.rig_topics import (
-    ARM_SERVICE,
-    COMMAND_QOS,
-    COMMAND_TOPIC,
-    ESTOP_SERVICE,
-    MEASUREMENT_QOS,
-    MEASUREMENT_TOPIC,
-    RESET_SERVICE,
-    STATUS_QOS,
-    STATUS_TOPIC,
-)
-from hasel_driver.nodes.spin import executor_name, spin, start_node
-from hasel_driver.nodes.wire import read_voltage_command, stamp_seconds
 from hasel_interfaces.msg import Disturbance, OutputStatus, RigMeasurement, StateEstimate, VoltageCommand
+from hasel_ros import names, qos
+from hasel_ros.params import declare_table
+from hasel_ros.spin import executor_name, spin, start_node
+from hasel_ros.wire import read_voltage_command, stamp_seconds
 
 from ..plant_factory import build_model, build_parameters
 from ..sensor_model import SensorConfig
 from ..sim_core import SimRig
-from .ready import READY_QOS
-from .ros_params import declare_table
 
-TRUTH_TOPIC = "/hasel/sim/ground_truth"
-DISTURBANCE_TOPIC = "/hasel/sim/disturbance"
-DISTURBANCE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+MEASUREMENT_TOPIC, COMMAND_TOPIC, STATUS_TOPIC = (names.MEASUREMENT, names.VOLTAGE_COMMAND,
+                                                  names.OUTPUT_STATUS)
+TRUTH_TOPIC, DISTURBANCE_TOPIC = names.GROUND_TRUTH, names.DISTURBANCE
+ARM_SERVICE, ESTOP_SERVICE, RESET_SERVICE = names.OUTPUT_ARM, names.OUTPUT_ESTOP, names.OUTPUT_RESET
+MEASUREMENT_QOS, COMMAND_QOS, STATUS_QOS = qos.MEASUREMENT.pub, qos.VOLTAGE_COMMAND.sub, qos.OUTPUT_STATUS.pub
+DISTURBANCE_QOS, CLOCK_QOS, READY_QOS = qos.DISTURBANCE.sub, qos.CLOCK.pub, qos.READY.sub
 
 PARAMETERS = {
     # --- time
@@ -229,9 +219,9 @@ class SimNode(Node):
         self.pub_meas = self.create_publisher(RigMeasurement, MEASUREMENT_TOPIC, MEASUREMENT_QOS)
         self.pub_truth = self.create_publisher(StateEstimate, TRUTH_TOPIC, MEASUREMENT_QOS)
         self.pub_status = self.create_publisher(OutputStatus, STATUS_TOPIC, STATUS_QOS)
-        self.pub_clock = (self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.pub_clock = (self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
                           if self.sim_stamps else None)
-        # raw: the callback reads the three fields from the bytes (hasel_driver.nodes.wire)
+        # raw: the callback reads the three fields from the bytes (hasel_ros.wire)
         self.sub_cmd = self.create_subscription(VoltageCommand, COMMAND_TOPIC, self._on_command,
                                                 COMMAND_QOS, raw=True)
         self.create_subscription(Disturbance, DISTURBANCE_TOPIC, self._on_disturbance,
@@ -482,8 +472,9 @@ class SimNode(Node):
         """Advance as fast as possible, one lock-step period at a time."""
         ticks = max(1, int(round(self.p["lockstep_period_s"] / self.period_s)))
         timeout = float(self.p["lockstep_timeout_s"])
-        pubs = {MEASUREMENT_TOPIC: self.pub_meas, TRUTH_TOPIC: self.pub_truth,
-                STATUS_TOPIC: self.pub_status, "/clock": self.pub_clock}
+        # keyed by the resolved (absolute) names, as the startup_subscribers entries are
+        pubs = {p.topic_name: p for p in (self.pub_meas, self.pub_truth, self.pub_status,
+                                          self.pub_clock) if p is not None}
         wanted = {}
         for entry in self.p["startup_subscribers"]:
             topic, _, count = entry.partition("=")

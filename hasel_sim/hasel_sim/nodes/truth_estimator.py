@@ -24,22 +24,16 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from hasel_driver.nodes.spin import spin, start_node
 from hasel_interfaces.msg import StateEstimate
+from hasel_ros import names, qos
+from hasel_ros.spin import spin, start_node
 
-TRUTH_TOPIC = "/hasel/sim/ground_truth"
-ESTIMATE_TOPIC = "/hasel/state_estimate"
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # as MEASUREMENT_QOS
-#: The truth subscription keeps the newest two samples: a relay that fell behind (CPU)
-#: passes on the current state instead of a backlog of old ones, which the controller
-#: would turn into commands reacting to stale samples; two, not one, so that the pair
-#: a late sim tick sends back to back both pass (with one, the first was overwritten:
-#: about a third of the controller's missed periods in benchmarks/graph_latency.py).
-#: (The EKF node, which must see every measurement, keeps a deep queue.)
-TRUTH_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
+TRUTH_TOPIC = names.GROUND_TRUTH
+ESTIMATE_TOPIC = names.STATE_ESTIMATE
+QOS = qos.STATE_ESTIMATE.pub
+TRUTH_QOS = qos.GROUND_TRUTH.sub     # the newest two samples (hasel_ros.qos)
 
 #: ``status`` of the sim's ground truth (hasel_sim.nodes.sim_node) and of the relayed estimate
 TRUTH_STATUS = "ground_truth"

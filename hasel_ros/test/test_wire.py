@@ -1,12 +1,12 @@
-"""hasel_driver.nodes.wire against rclpy's own serialisation of random messages."""
+"""hasel_ros.wire against rclpy's own serialisation of random messages."""
 import math
 
 import numpy as np
 import pytest
 
 rclpy_serialization = pytest.importorskip("rclpy.serialization")
-from hasel_driver.nodes.wire import WireError, read_state_estimate, read_voltage_command  # noqa: E402
 from hasel_interfaces.msg import StateEstimate, VoltageCommand  # noqa: E402
+from hasel_ros.wire import WireError, read_state_estimate, read_voltage_command  # noqa: E402
 
 serialize = rclpy_serialization.serialize_message
 FIELDS = ("theta_rad", "l_p_m", "p_nms", "phi_wb", "q_c")

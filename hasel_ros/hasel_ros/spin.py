@@ -1,4 +1,5 @@
-"""How every node of the graph spins: one executor choice, one clean way out.
+"""How every node of the graph starts and spins: one executor choice, one clean way out,
+one ``main()`` shape (:func:`run`).
 
 The executor is chosen by the environment variable ``HASEL_EXECUTOR``
 (a graph YAML sets it in its ``env:`` section; ``hasel_run --env`` or the
@@ -43,7 +44,7 @@ import sys
 import threading
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 #: environment variable selecting the executor
 EXECUTOR_ENV = "HASEL_EXECUTOR"
@@ -166,3 +167,52 @@ def spin(executor, context, stop=None) -> None:
             if context.ok():
                 raise
             return   # the requested stop raced a callback: a clean exit
+
+
+def run(factory, tag: str, args=None, *, spin_with=None) -> int:
+    """The whole ``main()`` of a node: init, build (:func:`start_node`), print
+    ``<tag> READY``, spin until stopped, finish, shut down; returns the exit code.
+
+    Hooks, each optional: ``spin_with(node, executor)`` replaces :func:`spin`
+    (the lock-step sim drives its own loop); the node's ``on_exit()`` runs after
+    spinning and before the node is destroyed (final counts, a last command, a
+    bag to close) and may return a non-zero exit code. Exit codes: 0 after a
+    requested stop, 1 when the node cannot start or a callback fails while the
+    context is valid, ``SystemExit``'s code, or ``on_exit``'s.
+    """
+    rclpy.init(args=args)
+    node, executor = start_node(factory, tag)
+    if node is None:
+        return 1
+    node.get_logger().info(f"executor: {executor_name(executor)}")
+    print(f"{tag} READY", flush=True)
+    rc = 0
+    try:
+        if spin_with is not None:
+            spin_with(node, executor)
+        else:
+            spin(executor, node.context)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as exc:
+        rc = int(exc.code or 0)
+    except Exception as exc:
+        if node.context.ok():
+            print(f"{tag}: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+            rc = 1
+        # else: the executor raced the requested shutdown: a clean exit
+    finally:
+        on_exit = getattr(node, "on_exit", None)
+        if on_exit is not None:
+            try:
+                rc = on_exit() or rc
+            except Exception as exc:
+                print(f"{tag}: on exit: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+                rc = rc or 1
+        try:
+            executor.shutdown(timeout_sec=0.1)
+            node.destroy_node()
+        except Exception:
+            pass   # the context is gone already: nothing left to release
+        rclpy.try_shutdown()
+    return rc

@@ -13,7 +13,7 @@ endian, ``00 00``: big endian, as Fast DDS writes with XCDR1), then the fields
 in declaration order, each primitive aligned to its size counted from the end
 of the header; a string is a uint32 length (with the terminating NUL) and the
 bytes; a sequence is a uint32 count and the elements.
-``hasel_driver/test/test_wire.py`` checks every reader against rclpy's own
+``hasel_ros/test/test_wire.py`` checks every reader against rclpy's own
 serialisation of random messages.
 
 Imports no rclpy: a reader can be used on bytes from a bag as well.
@@ -24,6 +24,8 @@ import struct
 from typing import NamedTuple
 
 import numpy as np
+
+from .stamps import stamp_seconds
 
 __all__ = ["WireError", "CdrReader", "StateEstimateFields", "VoltageCommandFields",
            "read_state_estimate", "read_voltage_command", "stamp_seconds"]
@@ -111,11 +113,6 @@ class CdrReader:
     def header(self) -> tuple:
         """A std_msgs/Header: ((sec, nanosec), frame_id)."""
         return self.time(), self.string()
-
-
-def stamp_seconds(stamp: tuple) -> float:
-    """A (sec, nanosec) stamp of the readers below in seconds."""
-    return stamp[0] + stamp[1] * 1e-9
 
 
 class StateEstimateFields(NamedTuple):
