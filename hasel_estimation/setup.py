@@ -25,6 +25,6 @@ setup(
         # Each node is its own executable: "<exe> = hasel_estimation.nodes.<module>:main".
         # Installed to lib/hasel_estimation on a ROS install (ros2 run hasel_estimation <exe>) and to
         # .venv/bin/<exe> by scripts/setup.sh.
-        "console_scripts": ["hasel_estimator = hasel_estimation.nodes.estimator_node:main"],
+        "console_scripts": ["hasel_estimator = hasel_estimation.nodes:main"],
     },
 )

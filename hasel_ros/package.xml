@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
+  <exec_depend>hasel_model</exec_depend>  <!-- model_params.load_parameters -->
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -119,7 +119,11 @@ def test_graph_reaches_2cm_and_records_everything(tmp_path, ros_env, ros_domain)
                                                                   tip)
     assert max(abs(m.voltage_v) for m in truth) <= 10_000.0
     status = [m for _, m in bag["/hasel/controller/status"]]
-    assert status[-1].mode == "running" and math.isclose(status[-1].setpoint_m, SETPOINT_M)
+    # the controller's last command, on exit, is 0 V, reported as mode "stopped" (issue 19);
+    # before it the loop was running on the setpoint
+    assert status[-1].mode == "stopped" and status[-1].voltage_v == 0.0
+    assert bag["/hasel/voltage_command"][-1][1].voltage_v == 0.0
+    assert status[-2].mode == "running" and math.isclose(status[-2].setpoint_m, SETPOINT_M)
 
     # --- the same bag through the mcap library; Jazzy metadata and ROS's type hashes
     from mcap.reader import make_reader

@@ -38,4 +38,6 @@ nodes:
   - name: controller
     exe: hasel_controller
     params_file: pkg://hasel_control/config/controller.yaml
+    # lock-step: a status with every command (the full record; sim time waits for it)
+    params: {status_decimation: 1}
     ready: "hasel_controller READY"

@@ -6,13 +6,16 @@ hasel_controller:
   ros__parameters:
     rate_hz: 500.0                  # command rate, Hz
     trigger: estimate               # estimate: run on each estimate (decimated to rate_hz); timer
-    stale_timeout_s: 0.05           # estimate older than this -> 0 V, mode "stale"
+    stale_timeout_s: 0.05           # estimate older than this (or than stale_periods input periods) -> 0 V, mode "stale"
+    stale_periods: 5.0              # the stale timeout is at least this many measured intervals between estimates
     voltage_limit_v: 10000.0        # setpoints needing more than this are refused, V
     min_voltage_v: -10000.0         # lower command limit, V
     n_subsystems: 4
-    parameters_file: ""             # "" = HaselParameters.default(n)
+    parameters_file: ""             # model YAML (its n must equal n_subsystems); "" = HaselParameters.default(n)
     reading: ""                     # "" = default table reading
-    status_decimation: 1            # /hasel/controller/status every k-th command (and on every mode change)
+    # hasel/controller/status every k-th command and on every mode change: 10 = 50 Hz at
+    # 500 Hz (with 1, 499 Hz of status cost latency on 2 cores; docs/graph.md, "Latency")
+    status_decimation: 10
     frame_id: hasel_rig
     # Gains.node_rate() (docs/control.md). The paper's sec. 5 gains (fig. 7) are
     # K_b_tilde 10, K_Q_tilde 1000, r55 0.1, K_int [0.5, 11, 1.2, 0.5]; they do not

@@ -5,7 +5,9 @@
 hasel_estimator:
   ros__parameters:
     n_subsystems: 4                 # read-only: model size
-    model_file: ""                  # read-only: "" = HaselParameters.default(n_subsystems)
+    parameters_file: ""             # read-only: model YAML (its n must equal n_subsystems); "" = HaselParameters.default(n_subsystems)
+    model_file: ""                  # read-only, deprecated: the old name of parameters_file
+    follow_measurement_rate: true   # read-only: dt_s follows the measured interval between measurements
     publish_covariance: false       # read-only: also send the 5n x 5n covariance
     dt_s: 0.001                             # s
     tip_std_m: 1.0e-05                       # m

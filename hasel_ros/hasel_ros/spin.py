@@ -27,13 +27,19 @@ It then runs ``spin_once`` until the context is shut down (measured here:
 
 Shutdown: :func:`make_executor` installs one SIGINT/SIGTERM handler for
 both executors (the EventsExecutor replaces rclpy's own handlers with its
-own): it shuts the context down, so :func:`spin` returns within
-:data:`IDLE_CHECK_S` and ``rclpy.ok()`` is false from then on. A signal that
-lands while the executor converts a message for a callback made the
-EventsExecutor raise ``RuntimeError: Unable to convert call argument``
-(seen once at the end of a benchmark run, exit code 1); with the context shut
-down first, each node's ``main`` recognises any such exception as the
-requested stop and exits 0, as it did before with the wait-set executor.
+own). The handler does **not** shut the context down: it sets
+:data:`stop_requested`, and :func:`spin` returns within :data:`IDLE_CHECK_S`,
+between two callbacks. The context stays valid until the node's ``main``
+(:func:`run`) has finished: a node can still publish on the way out (the
+controller's last 0 V command) and no callback ever runs on an invalidated
+context. That was the source of the ``[FATAL] ... publisher's context is
+invalid`` tracebacks on every Ctrl-C: the old handler shut the context down at
+once, while a timer callback of the EventsExecutor was about to publish.
+
+A loop that does not use :func:`spin` and only watches ``rclpy.ok()`` still
+stops: the handler also arms a fallback that shuts the context down after
+:data:`FORCED_SHUTDOWN_S`; :func:`run` cancels it once spinning has stopped.
+A second signal shuts the context down at once.
 """
 from __future__ import annotations
 
@@ -94,18 +100,38 @@ def make_executor(context, kind: str | None = None):
 
 #: the signal that asked this process to stop (None: none yet)
 stop_signal = None
+#: set by the SIGINT/SIGTERM handler: :func:`spin` returns
+stop_requested = threading.Event()
+#: after a signal, the context is shut down this long later unless :func:`run` (or
+#: :func:`cancel_forced_shutdown`) says the node has stopped spinning, s
+FORCED_SHUTDOWN_S = 2.0
+_forced = None   # the pending fallback shutdown (threading.Timer)
+
+
+def cancel_forced_shutdown() -> None:
+    """The node has left its spin loop and shuts down by itself: drop the fallback."""
+    global _forced
+    if _forced is not None:
+        _forced.cancel()
+        _forced = None
 
 
 def install_shutdown_handler(context) -> bool:
-    """On SIGINT/SIGTERM shut ``context`` down (only from the main thread; returns
-    whether it was installed)."""
+    """On SIGINT/SIGTERM ask :func:`spin` to return (module docstring); only from
+    the main thread; returns whether it was installed."""
     if threading.current_thread() is not threading.main_thread():
         return False
 
     def handler(signum, _frame):
-        global stop_signal
+        global stop_signal, _forced
+        if stop_requested.is_set():          # a second signal: stop now
+            context.try_shutdown()
+            return
         stop_signal = signum
-        context.try_shutdown()
+        stop_requested.set()
+        _forced = threading.Timer(FORCED_SHUTDOWN_S, context.try_shutdown)
+        _forced.daemon = True
+        _forced.start()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, handler)
     return True
@@ -115,7 +141,9 @@ def start_node(factory, tag: str):
     """Build the node (``factory()``) and an executor for it; the start-up of a
     node's ``main`` after ``rclpy.init``.
 
-    Returns ``(node, executor)`` with the node added, or ``(None, None)`` after
+    Returns ``(node, executor)`` with the node added (or, if it has them, the
+    nodes of its ``executor_nodes`` instead: a node whose fast callbacks live on
+    a companion, :mod:`hasel_ros.companion`), or ``(None, None)`` after
     printing ``<tag>: cannot start: ...`` on stderr and shutting rclpy down
     (bad parameters, or a bad ``HASEL_EXECUTOR``).
     """
@@ -132,7 +160,8 @@ def start_node(factory, tag: str):
         node.destroy_node()
         rclpy.try_shutdown()
         return None, None
-    executor.add_node(node)
+    for spun in getattr(node, "executor_nodes", (node,)):
+        executor.add_node(spun)
     return node, executor
 
 
@@ -149,18 +178,18 @@ def freeze_startup_objects() -> None:
 
 
 def spin(executor, context, stop=None) -> None:
-    """Run ``executor`` until ``context`` is shut down (or ``stop``, a
-    ``threading.Event``, is set).
+    """Run ``executor`` until a stop is requested (:data:`stop_requested`, set on
+    SIGINT/SIGTERM), ``stop`` (a ``threading.Event``) is set, or ``context`` is
+    shut down.
 
-    Returns when the context is shut down (the handler of
-    :func:`make_executor` does that on SIGINT/SIGTERM), also when that made
-    the executor or a callback fail (a publish on the invalidated context, a
-    half-converted message); raises ``KeyboardInterrupt`` /
+    Returns also when a shut-down context made the executor or a callback fail
+    (a half-converted message); raises ``KeyboardInterrupt`` /
     ``ExternalShutdownException`` where rclpy's own handlers still act, and
     whatever a callback raises while the context is valid.
     """
     freeze_startup_objects()
-    while context.ok() and not (stop is not None and stop.is_set()):
+    while (context.ok() and not stop_requested.is_set()
+           and not (stop is not None and stop.is_set())):
         try:
             executor.spin_once(timeout_sec=IDLE_CHECK_S)
         except Exception:
@@ -173,7 +202,8 @@ def run(factory, tag: str, args=None, *, spin_with=None) -> int:
     """The whole ``main()`` of a node: init, build (:func:`start_node`), print
     ``<tag> READY``, spin until stopped, finish, shut down; returns the exit code.
 
-    Hooks, each optional: ``spin_with(node, executor)`` replaces :func:`spin`
+    Hooks, each optional: the node's ``on_start()`` runs before ``READY`` (a
+    background thread to start); ``spin_with(node, executor)`` replaces :func:`spin`
     (the lock-step sim drives its own loop); the node's ``on_exit()`` runs after
     spinning and before the node is destroyed (final counts, a last command, a
     bag to close) and may return a non-zero exit code. Exit codes: 0 after a
@@ -185,9 +215,12 @@ def run(factory, tag: str, args=None, *, spin_with=None) -> int:
     if node is None:
         return 1
     node.get_logger().info(f"executor: {executor_name(executor)}")
-    print(f"{tag} READY", flush=True)
     rc = 0
     try:
+        on_start = getattr(node, "on_start", None)
+        if on_start is not None:
+            on_start()
+        print(f"{tag} READY", flush=True)
         if spin_with is not None:
             spin_with(node, executor)
         else:
@@ -202,6 +235,7 @@ def run(factory, tag: str, args=None, *, spin_with=None) -> int:
             rc = 1
         # else: the executor raced the requested shutdown: a clean exit
     finally:
+        cancel_forced_shutdown()
         on_exit = getattr(node, "on_exit", None)
         if on_exit is not None:
             try:
@@ -216,3 +250,26 @@ def run(factory, tag: str, args=None, *, spin_with=None) -> int:
             pass   # the context is gone already: nothing left to release
         rclpy.try_shutdown()
     return rc
+
+
+def spin_in_thread(node, stop: threading.Event, name: str = "background"):
+    """Spin ``node`` with its own SingleThreadedExecutor in a daemon thread until
+    ``stop`` is set or a stop is requested; returns ``(thread, executor)``.
+
+    A callback that raises is logged on the node (error, with the exception) and
+    the thread spins on: a service that meets a bug answers the next call instead
+    of leaving the process without its background callbacks.
+    """
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+
+    def loop():
+        while node.context.ok() and not stop.is_set() and not stop_requested.is_set():
+            try:
+                spin(executor, node.context, stop)
+            except Exception as exc:
+                node.get_logger().error(f"{name} thread: callback failed: "
+                                        f"{type(exc).__name__}: {exc}")
+    thread = threading.Thread(target=loop, name=name, daemon=True)
+    thread.start()
+    return thread, executor

@@ -134,3 +134,14 @@ def test_integers_are_taken_where_a_double_is_declared(node_with):
     assert not node.set_parameters([Parameter("gain", value="seven")])[0].successful
     assert not node.set_parameters([Parameter("gain", value=-1)])[0].successful
     assert not node.set_parameters([Parameter("count", value=2.0)])[0].successful
+
+
+def test_companion_takes_the_remaps_but_not_the_node_name():
+    from hasel_ros.companion import companion_cli_args
+    argv = ["hasel_controller", "--ros-args", "-r", "__node:=ctl2", "-r", "__ns:=/rig2",
+            "--remap", "hasel/state_estimate:=est2", "-p", "rate_hz:=250.0",
+            "-r", "hasel_controller:__name:=x", "--", "--ros-args", "-r", "a:=b"]
+    assert companion_cli_args(argv) == ["--ros-args", "-r", "__ns:=/rig2", "-r",
+                                        "hasel/state_estimate:=est2", "-r", "a:=b"]
+    assert companion_cli_args(["prog"]) == []
+    assert companion_cli_args(None) == []

@@ -1,52 +1,17 @@
 """hasel_recorder: record graph topics into a rosbag2 bag with MCAP storage.
 
-Subscribes with ``raw=True`` (reliable, deep queue) and hands the CDR bytes
-unchanged to :class:`hasel_bringup.bag_writer.BagWriter`, whose writer
-thread writes them through rosbags. The bag's timestamps are the recorder's
-ROS clock at reception (sim time under ``use_sim_time``). On SIGINT or
-SIGTERM it drains the queue, closes the bag (metadata.yaml) and prints::
+Subscribes with ``raw=True`` (reliable, deep queue, the publisher's durability:
+:func:`hasel_ros.qos.recorder_qos`) and hands the CDR bytes unchanged to
+:class:`hasel_bringup.bag_writer.BagWriter`. The bag holds the resolved topic
+names (``/hasel/...`` in the default namespace, ``/rig2/hasel/...`` in ``/rig2``).
+Batched taking in real time (``take_period_s``), the loss count
+(:class:`hasel_bringup.sequence_gaps.SequenceGaps`), the ready flag for the
+lock-step sim (``require_publishers``, ``ready_topic``) and the output lines::
 
     recorder: BAG <path>
     recorder: COUNTS {"<topic>": <messages>, ...}
 
-Parameters: ``topics`` (string list; ``/name`` for a known graph topic or
-``/name=pkg/msg/Type``; default: every topic of docs/architecture.md),
-``output_dir`` (default ``out/bags``), ``bag_name`` (default
-``hasel_<date>_<time>``), ``queue_depth`` (DDS history per subscription),
-``require_publishers`` and ``ready_topic`` (below), ``take_period_s`` (below).
-
-Taking in batches: in real time (no ``use_sim_time``) the subscriptions live
-on a companion node that no executor spins, and a wall timer takes every
-waiting message of every subscription each ``take_period_s`` (default 10 ms),
-handing them to the writer as one batch. The bag time of each message is its
-reception time in the DDS layer (``received_timestamp``, the ROS clock's
-base without sim time), so batching does not blur the stamps. Compared with a
-callback per message (~4.5 kHz of messages in the benchmark graph) the
-recorder wakes up 100 times a second instead of thousands, and its CPU
-leaves the latency chain alone (docs/graph.md, "Latency"). The DDS history
-(``queue_depth``, 1000) holds one second of a 1 kHz topic, so a take period
-of up to about 0.5 s loses nothing. On stop, one last take drains the
-readers before the bag closes. ``take_period_s: 0``, and any run under
-``use_sim_time`` (the bag time must then be sim time at reception), use a
-callback per message.
-
-Losses: in batched mode the recorder also counts, per topic, the gaps in the
-publisher's sequence numbers after the first message it took (messages the
-DDS layer lost between that publisher and the recorder, for example a
-publisher's history overwritten while the recorder was starved), and prints
-``recorder: LOST {...}`` at the end (a topic with several publishers is
-reported as unknown: their numbers interleave).
-
-Ready gate: with ``require_publishers`` (recorded topics), the recorder
-publishes ``std_msgs/Bool`` on ``ready_topic`` (default
-``/hasel/recorder/ready``; reliable, transient local, depth 1, so a late
-subscriber still gets it): ``false`` at start, ``true`` once each of those
-subscriptions has matched at least one publisher (checked on every "matched"
-event and every ``match_check_period_s`` of wall time), and prints
-``recorder: MATCHED ...``. The lock-step sim waits for it
-(``startup_ready_topics``) before sim time starts, so nothing the graph
-publishes from t = 0 on is missed. Without ``require_publishers`` it
-publishes ``true`` at once.
+are described in docs/graph.md ("hasel_recorder").
 
 Run::
 
@@ -59,18 +24,18 @@ import os
 import sys
 import time
 
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Bool
 
 from hasel_ros import names, qos
+from hasel_ros.companion import make_companion
 from hasel_ros.params import declare_table
-from hasel_ros.spin import executor_name, spin, start_node
+from hasel_ros.spin import run
 
 from ..bag_writer import BagWriter
+from ..sequence_gaps import SequenceGaps
 
 PARAMETERS = {
     "topics": (list, "topics to record: '/name' (known graph topic) or '/name=pkg/msg/Type'; "
@@ -122,8 +87,7 @@ class RecorderNode(Node):
         self.batched = self.p["take_period_s"] > 0 and not sim_time
         # batched: the subscriptions sit on a node no executor spins (no callback per
         # message); the take timer below empties them
-        self._reader = (Node("hasel_recorder_reader", context=self.context)
-                        if self.batched else None)
+        self._reader = make_companion(self, "reader", []) if self.batched else None
         owner = self._reader or self
         self.subs = {}
         for topic, msgtype in topics.items():
@@ -148,12 +112,7 @@ class RecorderNode(Node):
                                                   self._check_ready, clock=wall)
         if self.p["report_period_s"] > 0:
             self.create_timer(self.p["report_period_s"], self._report, clock=wall)
-        #: batched mode: messages lost between a publisher and this recorder, per topic:
-        #: gaps in the publisher's sequence numbers after the first message taken
-        #: (topics with more than one publisher are not counted: gaps_unknown)
-        self.gaps = {t: 0 for t in topics}
-        self.gaps_unknown = set()
-        self._last_seq = {}
+        self.gaps = SequenceGaps(topics)       # batched mode: losses per topic
         if self.batched:
             self.create_timer(self.p["take_period_s"], self.take_waiting, clock=wall)
         self.get_logger().info(
@@ -191,7 +150,6 @@ class RecorderNode(Node):
         number taken."""
         batch = []
         clock = self.get_clock()
-        last_seq, gaps = self._last_seq, self.gaps
         for topic, sub in self.subs.items():
             handle, msg_type = sub.handle, sub.msg_type
             while True:
@@ -200,17 +158,9 @@ class RecorderNode(Node):
                 if got is None:
                     break
                 data, info = got
-                t_ns = info.get("received_timestamp", 0) or clock.now().nanoseconds
-                batch.append((topic, t_ns, data))
-                seq = info.get("publication_sequence_number")
-                prev = last_seq.get(topic)
-                if seq is not None and topic not in self.gaps_unknown:
-                    if prev is not None and seq <= prev:
-                        self.gaps_unknown.add(topic)   # a second publisher interleaves
-                    else:
-                        if prev is not None:
-                            gaps[topic] += seq - prev - 1
-                        last_seq[topic] = seq
+                batch.append((topic, info.get("received_timestamp", 0)
+                              or clock.now().nanoseconds, data))
+                self.gaps.see(topic, info.get("publication_sequence_number"))
         if batch:
             self.writer.put_many(batch)
         return len(batch)
@@ -221,7 +171,13 @@ class RecorderNode(Node):
         self.get_logger().info(f"{total} messages received, writer queue max "
                                f"{self.writer.stats.max_queue}{waiting}")
 
-    def finish(self) -> dict:
+    def destroy_node(self):
+        if self._reader is not None:
+            self._reader.destroy_node()
+        return super().destroy_node()
+
+    def on_exit(self) -> None:
+        """Take what is left, close the bag, print the counts."""
         if self.batched:
             try:
                 self.take_waiting()       # what arrived since the last take
@@ -230,33 +186,13 @@ class RecorderNode(Node):
         counts = self.writer.close()
         print(f"recorder: COUNTS {json.dumps(counts)}", flush=True)
         if self.batched:
-            lost = {t: ("unknown: several publishers" if t in self.gaps_unknown else g)
-                    for t, g in self.gaps.items()}
-            print(f"recorder: LOST {json.dumps(lost)}", flush=True)
+            print(f"recorder: LOST {json.dumps(self.gaps.report())}", flush=True)
         print(f"recorder: DROPPED {self.writer.dropped}", flush=True)
         print(f"recorder: closed bag {self.bag_path}", flush=True)
-        return counts
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, executor = start_node(RecorderNode, "hasel_recorder")   # bad parameters, existing bag
-    if node is None:
-        return 1
-    node.get_logger().info(f"executor: {executor_name(executor)}")
-    print("hasel_recorder READY", flush=True)
-    try:
-        spin(executor, node.context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.finish()
-        executor.shutdown(timeout_sec=0.1)
-        if node._reader is not None:
-            node._reader.destroy_node()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(RecorderNode, "hasel_recorder", args)   # bad parameters, existing bag: rc 1
 
 
 if __name__ == "__main__":

@@ -1,12 +1,22 @@
-"""hasel_estimation node: state estimates from what the rig measures.
+"""hasel_estimator node: state estimates from what the rig measures.
 
-Subscribes ``/hasel/measurement`` (RigMeasurement, from the sim or the driver)
-and publishes ``/hasel/state_estimate`` (StateEstimate) once per measurement,
-with ``measurement_stamp`` = the measurement's stamp (latency figures). The
-filter is :class:`hasel_estimation.ekf.HaselEKF`; its settings are ROS
+Subscribes ``hasel/measurement`` (RigMeasurement, from the sim or the driver) and
+publishes ``hasel/state_estimate`` (StateEstimate) once per measurement, with
+``measurement_stamp`` = the measurement's stamp (names: :mod:`hasel_ros.names`).
+The filter is :class:`hasel_estimation.ekf.HaselEKF`; its settings are ROS
 parameters declared from :data:`hasel_estimation.config.PARAMETERS` (ranges in
-the descriptors, validated again on every set). A change of any setting
-rebuilds the filter, which restarts from the next measurement.
+the descriptors, validated again on every set). A change of any setting rebuilds
+the filter, which restarts from the next measurement.
+
+The filter's step follows the measurement rate (``follow_measurement_rate``,
+:class:`hasel_estimation.sample_rate.SampleRate`): when the measured interval
+between measurements differs from ``dt_s`` by more than 10 %, ``dt_s`` is set to
+it, so each measurement costs one prediction step and the estimates keep the
+measurement rate (issue 19: 1 ms steps against a 457 Hz DAQ delivered 345 Hz).
+
+The model: ``n_subsystems`` and ``parameters_file`` as in every model-using node
+(:mod:`hasel_ros.model_params`; a file with another ``n`` is refused at start).
+``model_file``, the old name of ``parameters_file``, is still read (with a warning).
 
 Run::
 
@@ -14,76 +24,60 @@ Run::
 """
 from __future__ import annotations
 
-import os
 import sys
 
-# BLAS threads fight the filter's 20x20 algebra on small machines (10x slower).
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from hasel_interfaces.msg import RigMeasurement, StateEstimate
-from hasel_model import HaselModel, HaselParameters
+from hasel_model import HaselModel
 from hasel_ros import names, qos
-from hasel_ros.spin import make_executor, spin
+from hasel_ros.model_params import MODEL_PARAMETERS, ModelParametersError, load_parameters
+from hasel_ros.params import declare_table
+from hasel_ros.spin import run
+from hasel_ros.stamps import msg_seconds
 
 from ..config import PARAMETERS, ConfigError, EstimatorConfig, check_value
 from ..ekf import EstimatorInputError, HaselEKF
+from ..sample_rate import SampleRate
 
-MEASUREMENT_TOPIC = names.MEASUREMENT
-ESTIMATE_TOPIC = names.STATE_ESTIMATE
-QOS = qos.MEASUREMENT.sub         # reliable keep-last 200
-PUB_QOS = qos.STATE_ESTIMATE.pub  # reliable keep-last 1000
-
-#: node-only parameters: name -> (default, description)
+#: node-only parameters (read-only), hasel_ros.params table format
 NODE_PARAMETERS = {
-    "n_subsystems": (4, "number of subsystems of the model (the paper's 4)"),
-    "model_file": ("", "YAML parameter file of the model (hasel-identify output); "
-                       "'' = HaselParameters.default(n_subsystems)"),
-    "publish_covariance": (False, "also send the full 5n x 5n covariance"),
+    **MODEL_PARAMETERS,
+    "model_file": ("", "deprecated: the old name of parameters_file", None, True),
+    "publish_covariance": (False, "also send the full 5n x 5n covariance", None, True),
+    "follow_measurement_rate": (True, "set dt_s to the measured interval between measurements "
+                                "when they differ by more than 10 %", None, True),
 }
+#: the filter's settings in the table format (changeable at run time)
+FILTER_PARAMETERS = {
+    name: (default, f"{doc} [{unit}]" if unit else doc,
+           None if lo is None else (lo, hi), False)
+    for name, (default, lo, hi, unit, doc) in PARAMETERS.items()}
 
 
-def _stamp_s(stamp) -> float:
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+def model_parameters(node, p: dict):
+    """The node's model parameters; ``model_file`` is taken for ``parameters_file``."""
+    path = p["parameters_file"]
+    if p["model_file"]:
+        if path and path != p["model_file"]:
+            raise ModelParametersError("give parameters_file only (model_file is its old name), "
+                                       f"not both: {path!r} and {p['model_file']!r}")
+        node.get_logger().warning("model_file is deprecated: use parameters_file")
+        path = p["model_file"]
+    return load_parameters(p["n_subsystems"], path)
 
 
 class EstimatorNode(Node):
     """Thin rclpy shell around :class:`HaselEKF`."""
 
-    def __init__(self):
-        super().__init__("hasel_estimator")
-        for name, (default, lo, hi, unit, doc) in PARAMETERS.items():
-            desc = ParameterDescriptor(description=f"{doc} [{unit}]" if unit else doc)
-            if isinstance(default, bool) or isinstance(default, str):
-                pass
-            elif isinstance(default, int):
-                desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-            else:
-                desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
-                                                                to_value=float(hi), step=0.0)]
-            self.declare_parameter(name, default, desc)
-        for name, (default, doc) in NODE_PARAMETERS.items():
-            desc = ParameterDescriptor(description=doc, read_only=True)
-            if name == "n_subsystems":
-                desc.integer_range = [IntegerRange(from_value=1, to_value=64, step=1)]
-            self.declare_parameter(name, default, desc)
-        self.add_on_set_parameters_callback(self._on_set)
-        n = int(self.get_parameter("n_subsystems").value)
-        path = str(self.get_parameter("model_file").value)
-        params = HaselParameters.load_yaml(path) if path else HaselParameters.default(n=n)
-        if params.n != n and path:
-            self.get_logger().warn(f"model_file has n = {params.n}; using it instead of "
-                                   f"n_subsystems = {n}")
-        self.model = HaselModel(params)
-        self.publish_cov = bool(self.get_parameter("publish_covariance").value)
-        self.cfg = EstimatorConfig.from_dict(
-            {k: self.get_parameter(k).value for k in PARAMETERS})
+    def __init__(self, **kwargs):
+        super().__init__("hasel_estimator", **kwargs)
+        self.p = declare_table(self, NODE_PARAMETERS)
+        self.cfg = EstimatorConfig.from_dict(declare_table(self, FILTER_PARAMETERS))
+        self.model = HaselModel(model_parameters(self, self.p))
         # Compile the filter's kernels (numba) now, before READY, not on the first
         # measurement: in a lock-step graph a first sample that waits ~1-10 s for the
         # JIT stalls the loop while the sim runs on.
@@ -92,41 +86,55 @@ class EstimatorNode(Node):
             warm.step((k + 1) * self.cfg.dt_s, 0.0, True, 500.0 * k)
         self.ekf = HaselEKF(self.model, self.cfg)
         self._fresh = True
-        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, PUB_QOS)
-        self.sub = self.create_subscription(RigMeasurement, MEASUREMENT_TOPIC, self._on_meas, QOS)
-        self.rejected_messages = 0
+        self.rate = SampleRate() if self.p["follow_measurement_rate"] else None
+        self.add_on_set_parameters_callback(self._on_set)
+        self.pub = self.create_publisher(StateEstimate, names.STATE_ESTIMATE,
+                                         qos.STATE_ESTIMATE.pub)
+        self.create_subscription(RigMeasurement, names.MEASUREMENT, self._on_meas,
+                                 qos.MEASUREMENT.sub)
+        self.count = self.rejected_messages = 0
         self.get_logger().info(
-            f"READY: n={self.model.n}, prediction={self.cfg.prediction}, dt={self.cfg.dt_s} s, "
-            f"tip_std={self.cfg.tip_std_m} m, use_current={self.cfg.use_current}")
+            f"n={self.model.n}, prediction={self.cfg.prediction}, dt={self.cfg.dt_s} s"
+            f"{' (follows the measurements)' if self.rate else ''}, tip_std="
+            f"{self.cfg.tip_std_m} m, use_current={self.cfg.use_current}")
+
+    def on_exit(self) -> None:
+        print(f"hasel_estimator: published {self.count} estimates, rejected "
+              f"{self.rejected_messages} measurements; dt_s = {self.cfg.dt_s:g} s", flush=True)
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):
         changes = {}
         for p in params:
-            if p.name in NODE_PARAMETERS:
-                return SetParametersResult(successful=False,
-                                           reason=f"{p.name} is read-only (set it at start-up)")
             if p.name not in PARAMETERS:
                 continue
             try:
                 changes[p.name] = check_value(p.name, p.value)
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-        if changes and hasattr(self, "ekf"):
+        if changes:
             try:
                 cfg = self.cfg.replace(**changes)
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-            self.cfg = cfg
-            self.ekf = HaselEKF(self.model, cfg)
-            self._fresh = True
-            self.get_logger().info(f"settings changed ({sorted(changes)}): filter restarted")
+            self.cfg, self.ekf, self._fresh = cfg, HaselEKF(self.model, cfg), True
+            self.get_logger().info(f"settings changed ({changes}): filter restarted")
         return SetParametersResult(successful=True)
+
+    def _follow_rate(self, t: float) -> None:
+        dt = self.rate.add(t, self.cfg.dt_s)
+        if dt is not None:
+            result = self.set_parameters([Parameter("dt_s", value=float(dt))])[0]
+            if not result.successful:
+                self.get_logger().warning(f"dt_s cannot follow the measured interval {dt:g} s: "
+                                          f"{result.reason}", throttle_duration_sec=10.0)
 
     # ------------------------------------------------------------ measurements
     def _on_meas(self, msg: RigMeasurement) -> None:
+        t = msg_seconds(msg.header.stamp)
+        if self.rate is not None:
+            self._follow_rate(t)
         try:
-            t = _stamp_s(msg.header.stamp)
             if self._fresh:
                 tip = msg.tip_m if (msg.tip_valid and np.isfinite(msg.tip_m)) else 0.0
                 volt = msg.voltage_v if np.isfinite(msg.voltage_v) else 0.0
@@ -136,64 +144,27 @@ class EstimatorNode(Node):
                                 msg.current_a, bool(msg.current_valid))
         except (EstimatorInputError, ValueError, TypeError, ArithmeticError) as exc:
             self.rejected_messages += 1
-            self.get_logger().warn(f"measurement not used: {exc}",
-                                   throttle_duration_sec=1.0)
+            self.get_logger().warning(f"measurement not used: {exc}", throttle_duration_sec=1.0)
             return
         if "diverged" in est.status:
-            self.get_logger().warn(f"estimator diverged at t={t:.3f} s ({est.status}); "
-                                   "re-acquired from the tip", throttle_duration_sec=1.0)
+            self.get_logger().warning(f"estimator diverged at t={t:.3f} s ({est.status}); "
+                                      "re-acquired from the tip", throttle_duration_sec=1.0)
         self.pub.publish(self._to_msg(est, msg))
+        self.count += 1
 
     def _to_msg(self, est, meas) -> StateEstimate:
-        m = self.model
-        s = m.split(est.x)
-        out = StateEstimate()
-        out.header.stamp = meas.header.stamp
-        out.header.frame_id = meas.header.frame_id
-        out.measurement_stamp = meas.header.stamp
-        out.n = m.n
-        out.theta_rad = s["theta"].tolist()
-        out.l_p_m = s["l_p"].tolist()
-        out.p_nms = s["p"].tolist()
-        out.phi_wb = s["phi"].tolist()
-        out.q_c = s["Q"].tolist()
-        out.tip_m = float(est.tip_m)
-        out.voltage_v = float(est.voltage_v)
-        out.std_dev = est.std_dev.tolist()
-        out.covariance = est.covariance.ravel().tolist() if self.publish_cov else []
-        out.tip_std_m = float(est.tip_std_m)
-        out.diverged = bool(est.diverged)
-        out.status = est.status
-        return out
+        s = self.model.split(est.x)
+        return StateEstimate(
+            header=meas.header, measurement_stamp=meas.header.stamp, n=self.model.n,
+            theta_rad=s["theta"].tolist(), l_p_m=s["l_p"].tolist(), p_nms=s["p"].tolist(),
+            phi_wb=s["phi"].tolist(), q_c=s["Q"].tolist(), tip_m=float(est.tip_m),
+            voltage_v=float(est.voltage_v), std_dev=est.std_dev.tolist(),
+            covariance=est.covariance.ravel().tolist() if self.p["publish_covariance"] else [],
+            tip_std_m=float(est.tip_std_m), diverged=bool(est.diverged), status=est.status)
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    executor = None
-    rc = 0
-    try:
-        node = EstimatorNode()
-        executor = make_executor(node.context)
-        executor.add_node(node)
-        spin(executor, node.context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as exc:
-        if node is not None and not rclpy.ok():
-            # a callback raced the SIGINT/SIGTERM shutdown ("publisher's context is
-            # invalid"): the node was asked to stop, so this is a clean exit
-            pass
-        else:
-            print(f"hasel_estimator: {type(exc).__name__}: {exc}", file=sys.stderr)
-            rc = 1
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=0.1)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return rc
+    return run(EstimatorNode, "hasel_estimator", args)
 
 
 if __name__ == "__main__":

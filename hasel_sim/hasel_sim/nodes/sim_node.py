@@ -61,7 +61,7 @@ from hasel_driver.nodes.output_params import GUARD_PARAMETERS, GUARD_PARAMS, gua
 from hasel_interfaces.msg import Disturbance, OutputStatus, RigMeasurement, StateEstimate, VoltageCommand
 from hasel_ros import names, qos
 from hasel_ros.params import declare_table
-from hasel_ros.spin import executor_name, spin, start_node
+from hasel_ros.spin import executor_name, spin, start_node, stop_requested
 from hasel_ros.wire import read_voltage_command, stamp_seconds
 
 from ..plant_factory import build_model, build_parameters
@@ -513,7 +513,7 @@ class SimNode(Node):
         duration = self.p["duration_s"]
         first = True
         cmds_seen = self._cmd_count
-        while rclpy.ok(context=self.context):
+        while rclpy.ok(context=self.context) and not stop_requested.is_set():
             if duration and self.rig.time_s >= duration - 1e-9:
                 break
             if first:

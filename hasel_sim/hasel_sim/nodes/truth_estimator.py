@@ -1,7 +1,7 @@
 """truth_estimator: a STAND-IN for the state estimator (hasel_estimation).
 
-Republishes the sim's ground truth ``/hasel/sim/ground_truth`` as the state
-estimate ``/hasel/state_estimate``, unchanged except for ``status``
+Republishes the sim's ground truth ``hasel/sim/ground_truth`` as the state
+estimate ``hasel/state_estimate``, unchanged except for ``status``
 ("truth_stand_in"). It lets the graph and its tests run before the real
 estimator lands, and gives the "controller on true state" baseline that the
 estimator is compared with. It only works with the simulated plant.
@@ -21,19 +21,14 @@ from __future__ import annotations
 import struct
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from hasel_interfaces.msg import StateEstimate
 from hasel_ros import names, qos
-from hasel_ros.spin import spin, start_node
+from hasel_ros.spin import run
 
-TRUTH_TOPIC = names.GROUND_TRUTH
-ESTIMATE_TOPIC = names.STATE_ESTIMATE
-QOS = qos.STATE_ESTIMATE.pub
-TRUTH_QOS = qos.GROUND_TRUTH.sub     # the newest two samples (hasel_ros.qos)
+TRUTH_TOPIC, ESTIMATE_TOPIC = names.GROUND_TRUTH, names.STATE_ESTIMATE
 
 #: ``status`` of the sim's ground truth (hasel_sim.nodes.sim_node) and of the relayed estimate
 TRUTH_STATUS = "ground_truth"
@@ -73,8 +68,9 @@ def relabel(raw: bytes):
 class TruthEstimator(Node):
     def __init__(self, **kwargs):
         super().__init__("truth_estimator", **kwargs)
-        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, QOS)
-        self.create_subscription(StateEstimate, TRUTH_TOPIC, self._on_truth, TRUTH_QOS,
+        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, qos.STATE_ESTIMATE.pub)
+        self.create_subscription(StateEstimate, TRUTH_TOPIC, self._on_truth,
+                                 qos.GROUND_TRUTH.sub,
                                  raw=True)
         self.count = 0
         self.slow = 0
@@ -91,24 +87,13 @@ class TruthEstimator(Node):
         self.pub.publish(out)
         self.count += 1
 
+    def on_exit(self) -> None:
+        print(f"truth_estimator: republished {self.count} estimates ({self.slow} "
+              "deserialised)", flush=True)
+
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, executor = start_node(TruthEstimator, "truth_estimator")
-    if node is None:
-        return 1
-    print("truth_estimator READY", flush=True)
-    try:
-        spin(executor, node.context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f"truth_estimator: republished {node.count} estimates ({node.slow} "
-              "deserialised)", flush=True)
-        executor.shutdown(timeout_sec=0.1)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(TruthEstimator, "truth_estimator", args)
 
 
 if __name__ == "__main__":

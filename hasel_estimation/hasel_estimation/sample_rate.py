@@ -1,0 +1,71 @@
+"""The filter's step follows the measurement rate. Pure Python.
+
+The EKF predicts in whole steps of ``dt_s`` between samples (gaps are filled
+with whole steps, docs/estimation.md). With ``dt_s`` at 1 ms and a DAQ at
+457 Hz (2.19 ms) every sample costs two prediction steps: issue 19 measured the
+filter then delivering 345 estimates a second against 457 measurements, falling
+further behind with every sample, and the controller flapping between stale and
+running. :class:`SampleRate` measures the interval between measurement stamps
+(the median of a sliding window, robust to dropouts) and says when ``dt_s``
+should become that interval, so that each measurement costs one step and the
+estimates come at the measurement rate.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from statistics import median
+
+__all__ = ["SampleRate"]
+
+
+class SampleRate:
+    """Median interval of the recent sample stamps, and when ``dt_s`` should follow it.
+
+    Parameters
+    ----------
+    window : int
+        Intervals in the median.
+    min_samples : int
+        Intervals needed before any advice.
+    tolerance : float
+        Relative difference between the median and the current ``dt_s`` above
+        which :meth:`add` advises the median.
+    resolution_s : float
+        The advised step is rounded to this (a jittery median does not give a new
+        step each time).
+    """
+
+    def __init__(self, window: int = 64, min_samples: int = 32, tolerance: float = 0.1,
+                 resolution_s: float = 1e-6):
+        if not (1 <= min_samples <= window):
+            raise ValueError(f"need 1 <= min_samples <= window, got {min_samples}, {window}")
+        if not (math.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
+        self.min_samples = int(min_samples)
+        self.tolerance = float(tolerance)
+        self.resolution_s = float(resolution_s)
+        self._intervals = deque(maxlen=int(window))
+        self._last = None
+
+    @property
+    def interval_s(self) -> float | None:
+        """Median interval (None before ``min_samples`` intervals)."""
+        if len(self._intervals) < self.min_samples:
+            return None
+        return median(self._intervals)
+
+    def add(self, stamp_s: float, dt_s: float) -> float | None:
+        """Record a sample stamped ``stamp_s``; return the step to use instead of
+        ``dt_s`` when the measured interval differs from it by more than the
+        tolerance, else None. A stamp that does not advance adds no interval."""
+        if not math.isfinite(stamp_s):
+            return None
+        if self._last is not None and stamp_s > self._last:
+            self._intervals.append(stamp_s - self._last)
+        if self._last is None or stamp_s > self._last:
+            self._last = stamp_s
+        interval = self.interval_s
+        if interval is None or abs(interval - dt_s) <= self.tolerance * dt_s:
+            return None
+        return max(self.resolution_s, round(interval / self.resolution_s) * self.resolution_s)
