@@ -145,3 +145,17 @@ def test_companion_takes_the_remaps_but_not_the_node_name():
                                         "hasel/state_estimate:=est2", "-r", "a:=b"]
     assert companion_cli_args(["prog"]) == []
     assert companion_cli_args(None) == []
+
+
+def test_model_parameters_refuse_a_file_of_another_n(tmp_path):
+    from hasel_model import HaselParameters
+    from hasel_ros.model_params import ModelParametersError, load_parameters
+
+    path = tmp_path / "n3.yaml"
+    HaselParameters.default(3).save_yaml(path)
+    assert load_parameters(3, str(path)).n == 3
+    assert load_parameters(5).n == 5
+    with pytest.raises(ModelParametersError, match=r"has n = 3 subsystems, but n_subsystems = 4"):
+        load_parameters(4, str(path))
+    with pytest.raises(ModelParametersError, match="cannot be loaded"):
+        load_parameters(4, str(tmp_path / "missing.yaml"))
