@@ -1,7 +1,7 @@
 """truth_estimator: a STAND-IN for the state estimator (hasel_estimation).
 
-Republishes the sim's ground truth ``/hasel/sim/ground_truth`` as the state
-estimate ``/hasel/state_estimate``, unchanged except for ``status``
+Republishes the sim's ground truth ``hasel/sim/ground_truth`` as the state
+estimate ``hasel/state_estimate``, unchanged except for ``status``
 ("truth_stand_in"). It lets the graph and its tests run before the real
 estimator lands, and gives the "controller on true state" baseline that the
 estimator is compared with. It only works with the simulated plant.
@@ -21,25 +21,14 @@ from __future__ import annotations
 import struct
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from hasel_driver.nodes.spin import spin, start_node
 from hasel_interfaces.msg import StateEstimate
+from hasel_ros import names, qos
+from hasel_ros.spin import run
 
-TRUTH_TOPIC = "/hasel/sim/ground_truth"
-ESTIMATE_TOPIC = "/hasel/state_estimate"
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # as MEASUREMENT_QOS
-#: The truth subscription keeps the newest two samples: a relay that fell behind (CPU)
-#: passes on the current state instead of a backlog of old ones, which the controller
-#: would turn into commands reacting to stale samples; two, not one, so that the pair
-#: a late sim tick sends back to back both pass (with one, the first was overwritten:
-#: about a third of the controller's missed periods in benchmarks/graph_latency.py).
-#: (The EKF node, which must see every measurement, keeps a deep queue.)
-TRUTH_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
+TRUTH_TOPIC, ESTIMATE_TOPIC = names.GROUND_TRUTH, names.STATE_ESTIMATE
 
 #: ``status`` of the sim's ground truth (hasel_sim.nodes.sim_node) and of the relayed estimate
 TRUTH_STATUS = "ground_truth"
@@ -79,8 +68,9 @@ def relabel(raw: bytes):
 class TruthEstimator(Node):
     def __init__(self, **kwargs):
         super().__init__("truth_estimator", **kwargs)
-        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, QOS)
-        self.create_subscription(StateEstimate, TRUTH_TOPIC, self._on_truth, TRUTH_QOS,
+        self.pub = self.create_publisher(StateEstimate, ESTIMATE_TOPIC, qos.STATE_ESTIMATE.pub)
+        self.create_subscription(StateEstimate, TRUTH_TOPIC, self._on_truth,
+                                 qos.GROUND_TRUTH.sub,
                                  raw=True)
         self.count = 0
         self.slow = 0
@@ -97,24 +87,13 @@ class TruthEstimator(Node):
         self.pub.publish(out)
         self.count += 1
 
+    def on_exit(self) -> None:
+        print(f"truth_estimator: republished {self.count} estimates ({self.slow} "
+              "deserialised)", flush=True)
+
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, executor = start_node(TruthEstimator, "truth_estimator")
-    if node is None:
-        return 1
-    print("truth_estimator READY", flush=True)
-    try:
-        spin(executor, node.context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f"truth_estimator: republished {node.count} estimates ({node.slow} "
-              "deserialised)", flush=True)
-        executor.shutdown(timeout_sec=0.1)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(TruthEstimator, "truth_estimator", args)
 
 
 if __name__ == "__main__":
