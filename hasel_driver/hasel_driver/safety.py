@@ -17,8 +17,13 @@ Rules enforced (each has a test in ``hasel_driver/test/test_safety.py``):
   exceed ``amplifier_range_v``.
 * The output moves towards the target at no more than the effective slew
   rate ``min(slew_limit_v_per_s, current_limit_a / load_capacitance_f)``.
-* Watchdog: when armed and no valid command has arrived for longer than
+* Watchdog: arming starts it, and it runs from the first valid command after
+  arming: from then on, when no valid command has arrived for longer than
   ``watchdog_timeout_s``, a fault is raised and the output ramps to 0 V.
+  Before that first command the armed output holds its 0 V target, so a
+  command source that starts late (a controller that needs a second to load)
+  finds the output armed rather than faulted; nothing can move the output
+  until a valid command arrives, which is exactly when the watchdog starts.
 * Emergency stop: the output is set to 0 V at once (not ramped) and held until
   :meth:`OutputGuard.reset`.
 * Disarm and faults ramp the output to 0 V at the discharge rate.
@@ -82,7 +87,9 @@ class GuardConfig:
         Capacitance of the actuator load, F. Together with ``current_limit_a``
         it bounds the slew rate: ``dV/dt <= I_max / C``.
     watchdog_timeout_s : float
-        Longest allowed gap between valid commands while armed, s.
+        Longest allowed gap between valid commands while armed, s, counted from
+        the first valid command after arming (see ``docs/driver.md`` for the
+        measurement behind the default).
     discharge_ramp_v_per_s : float or None
         Rate at which the output ramps to 0 V on disarm, fault or watchdog, V/s.
         ``None`` means the effective slew rate. Always bounded by
@@ -197,7 +204,8 @@ class OutputGuard:
         Start armed (simulated plant only). The real driver always starts
         disarmed.
     now_s : float, optional
-        Time of construction, s; starts the watchdog when ``start_armed``.
+        Time of construction, s (the time of the arming when ``start_armed``;
+        the watchdog then runs from the first valid command).
 
     Notes
     -----
@@ -227,7 +235,6 @@ class OutputGuard:
         self._last_note_warn = False
         if start_armed:
             self._armed = True
-            self._last_valid_cmd_s = float(now_s)
             self._last_update_s = float(now_s)
 
     # ------------------------------------------------------------------ state
@@ -246,6 +253,11 @@ class OutputGuard:
         return self._armed
 
     @property
+    def watchdog_running(self) -> bool:
+        """Armed and a valid command has arrived since arming: the watchdog is timing."""
+        return self._armed and self._last_valid_cmd_s is not None
+
+    @property
     def estop_latched(self) -> bool:
         return self._estop
 
@@ -259,7 +271,8 @@ class OutputGuard:
 
         Refused while the e-stop is latched or a fault is active. The target
         starts at 0 V: only a command received after arming moves the output.
-        The watchdog starts at ``now_s``.
+        Arming starts the watchdog: it runs from the first valid command
+        received after ``now_s`` (:attr:`watchdog_running`).
 
         Returns
         -------
@@ -277,7 +290,7 @@ class OutputGuard:
         self._armed = True
         self._requested_v = 0.0
         self._target_v = 0.0
-        self._last_valid_cmd_s = float(now_s)
+        self._last_valid_cmd_s = None   # the watchdog waits for the first valid command
         return True, "armed"
 
     def disarm(self) -> tuple[bool, str]:

@@ -227,12 +227,55 @@ def test_watchdog_does_not_trip_with_regular_commands():
     assert not g.faulted and g.armed
 
 
-def test_watchdog_trips_on_arm_without_commands():
+def test_watchdog_starts_at_the_first_command_after_arming():
+    # Arming starts the watchdog; it times from the first valid command after the arm
+    # (issue 19: a controller that starts 0.4-0.8 s after the output is armed found it
+    # faulted at t = 1 ms). Until then the armed output holds 0 V.
     g = armed_guard(watchdog_timeout_s=0.05)
-    g.update(0.049)
+    _, out = run(g, 0.0, 2.0)
+    assert not g.faulted and g.armed and not g.watchdog_running
+    assert max(abs(v) for v in out) == 0.0
+    g.command(1000.0, 2.0)
+    assert g.watchdog_running
+    g.update(2.049)
     assert not g.faulted
-    g.update(0.051)
-    assert g.faulted
+    g.update(2.051)
+    assert g.faulted and "watchdog" in g.status().fault_reason and g.output_v < 1000.0
+
+
+def test_start_armed_waits_for_the_first_command_too():
+    g = OutputGuard(GuardConfig(watchdog_timeout_s=0.05), start_armed=True, now_s=0.0)
+    run(g, 0.0, 1.0)
+    assert g.armed and not g.faulted
+    g.command(500.0, 1.0)
+    run(g, 1.0, 1.2)
+    assert g.faulted and g.output_v == 0.0
+
+
+def test_rejected_commands_after_arming_do_not_start_the_watchdog():
+    g = armed_guard(watchdog_timeout_s=0.05)
+    for t in (0.01, 0.02):
+        assert not g.command(math.nan, t).accepted
+    g.update(0.5)
+    assert not g.watchdog_running and not g.faulted and g.output_v == 0.0
+
+
+def test_rearming_waits_for_a_new_first_command():
+    # a disarm/arm cycle must not carry the old command time into the new arm: the
+    # watchdog would otherwise fault at once on re-arming
+    g = armed_guard(watchdog_timeout_s=0.05)
+    run(g, 0.0, 0.1, cmd=1000.0)
+    g.disarm()
+    run(g, 0.1, 1.0)
+    assert g.arm(1.0)[0] and not g.watchdog_running
+    g.update(1.5)
+    assert not g.faulted
+    # a command received while disarmed does not start it either
+    g.disarm()
+    g.command(1000.0, 1.6)
+    g.arm(1.7)
+    g.update(2.5)
+    assert not g.faulted and g.output_v == 0.0
 
 
 def test_late_command_does_not_revive_after_timeout():

@@ -1,0 +1,263 @@
+"""When the sim node advances its rig: the time bases, the catch-up timer of the paced
+modes and the lock-step scheduler. Imports no ROS.
+
+The node (``hasel_sim.nodes.sim_node``) owns the ROS side (timers, the executor, the
+publishers); every decision of when to tick, how many ticks to run, how long to wait
+for the controller and when sim time may start is taken here and tested in
+``hasel_sim/test/test_sim_schedule.py``.
+
+The three modes (``docs/graph.md``):
+
+* real time, ``real_time_factor = 1`` without sim time: a wall timer at the sensor
+  rate; :class:`CatchUpTimer` says how many ticks each callback runs;
+* paced, ``real_time_factor = r > 0`` with sim time: the same timer at r x real time;
+* lock-step, ``real_time_factor = 0``: :class:`LockstepScheduler`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["CatchUpTimer", "LockstepScheduler", "ScheduleError", "TimeBase",
+           "parse_startup_subscribers", "startup_missing", "validate_ready_topics"]
+
+
+class ScheduleError(ValueError):
+    """A scheduling parameter of the sim is out of its allowed set."""
+
+
+@dataclass(frozen=True)
+class TimeBase:
+    """Which clock the sim stamps with and whether it publishes ``/clock``.
+
+    Sim time (stamps from the rig's own time, ``/clock`` published) is on when
+    ``publish_clock`` is asked for, when the sim is not at 1 x real time, or when the
+    node itself runs with ``use_sim_time``: with ``use_sim_time`` the node's ROS clock
+    follows ``/clock``, and the only source of ``/clock`` is the sim, so it must
+    publish it (it owns ``/clock``) and never wait for it (its pacing timer runs on the
+    steady clock).
+    """
+
+    real_time_factor: float
+    publish_clock_requested: bool = False
+    use_sim_time: bool = False
+
+    def __post_init__(self):
+        rtf = self.real_time_factor
+        if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not math.isfinite(rtf) \
+                or rtf < 0:
+            raise ScheduleError(f"real_time_factor must be a finite number >= 0, got {rtf!r}")
+
+    @property
+    def lockstep(self) -> bool:
+        """``real_time_factor == 0``: as fast as the controller answers."""
+        return self.real_time_factor == 0.0
+
+    @property
+    def sim_stamps(self) -> bool:
+        """Stamps (and the guard) on sim time, and ``/clock`` published."""
+        return bool(self.publish_clock_requested or self.use_sim_time
+                    or self.real_time_factor != 1.0)
+
+    def describe(self) -> str:
+        if self.lockstep:
+            return "lock-step (as fast as possible) with /clock"
+        return f"{self.real_time_factor:g} x real time" + (" with /clock" if self.sim_stamps
+                                                            else "")
+
+
+class CatchUpTimer:
+    """Ticks due on the wall schedule ``t0 + k * wall_period_s`` of the paced modes.
+
+    A timer callback that comes late runs every tick due since the last one, at most
+    ``max_catchup_ticks``; beyond that the schedule moves on and the lost ticks are
+    counted in :attr:`overruns`. A callback may come a little early: 5 % of a period
+    counts as on time. Every callback runs at least one tick. The schedule starts at
+    the first callback (``t0`` one period before it).
+
+    Parameters
+    ----------
+    wall_period_s : float
+        Wall time per tick, s (sensor period / real-time factor); > 0.
+    max_catchup_ticks : int
+        Most ticks one callback runs; >= 1.
+    """
+
+    EARLY_FRACTION = 0.05
+
+    def __init__(self, wall_period_s: float, max_catchup_ticks: int):
+        if not (isinstance(wall_period_s, (int, float)) and math.isfinite(wall_period_s)
+                and wall_period_s > 0):
+            raise ScheduleError(f"wall_period_s must be > 0, got {wall_period_s!r}")
+        self.wall_period_s = float(wall_period_s)
+        self.max_catchup_ticks = max_catchup_ticks
+        self.t0: float | None = None
+        #: ticks run or skipped on the schedule so far
+        self.ticks = 0
+        #: ticks skipped because a callback was more than max_catchup_ticks late
+        self.overruns = 0
+
+    @property
+    def max_catchup_ticks(self) -> int:
+        return self._max
+
+    @max_catchup_ticks.setter
+    def max_catchup_ticks(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ScheduleError(f"max_catchup_ticks must be an integer >= 1, got {value!r}")
+        self._max = value
+
+    def due(self, now_s: float) -> tuple[int, int]:
+        """The callback at wall time ``now_s``: ``(ticks to run now, ticks skipped)``.
+
+        The ticks to run are counted as run at once; :attr:`overruns` grows by the
+        skipped ones.
+        """
+        if self.t0 is None:
+            self.t0 = now_s - self.wall_period_s
+        due = int((now_s - self.t0) / self.wall_period_s + self.EARLY_FRACTION)
+        behind = due - self.ticks
+        skipped = 0
+        if behind > self._max:
+            skipped = behind - self._max
+            self.overruns += skipped
+            self.ticks += skipped
+            behind = self._max
+        run = max(1, behind)
+        self.ticks += run
+        return run, skipped
+
+
+class LockstepScheduler:
+    """The lock-step loop of ``real_time_factor = 0``: the sampled loop of the paper.
+
+    The sim publishes the sample at t = 0, then repeatedly waits (at most
+    ``timeout_s`` of wall time) for a voltage command that answers the newest sample
+    (its measurement stamp is at least the current sim time, less half a period), and
+    advances ``lockstep_period_s`` of sim time. After a wait that timed out (no
+    controller) it runs on without waiting until any new command arrives, then waits
+    again.
+
+    Use::
+
+        while not sched.finished(rig.time_s):
+            for _ in range(sched.next_ticks()): tick()
+            wait up to sched.wait_budget_s() while not sched.answered(last_stamp, t)
+            event = sched.after_wait(sched.answered(last_stamp, t), command_count)
+
+    Parameters
+    ----------
+    period_s : float
+        Sensor period (one tick), s.
+    lockstep_period_s : float
+        Sim time advanced between waits, s (rounded to whole ticks, at least one).
+    timeout_s : float
+        Longest wall-time wait for an answer, s; >= 0.
+    duration_s : float
+        Stop after this much sim time, s; 0 = never.
+    """
+
+    def __init__(self, period_s: float, lockstep_period_s: float, timeout_s: float,
+                 duration_s: float = 0.0):
+        for name, v in (("period_s", period_s), ("lockstep_period_s", lockstep_period_s)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ScheduleError(f"{name} must be > 0, got {v!r}")
+        for name, v in (("timeout_s", timeout_s), ("duration_s", duration_s)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ScheduleError(f"{name} must be >= 0, got {v!r}")
+        self.period_s = float(period_s)
+        self.ticks_per_step = max(1, int(round(lockstep_period_s / period_s)))
+        self.timeout_s = float(timeout_s)
+        self.duration_s = float(duration_s)
+        #: waiting for answers (False after a timed-out wait, until commands come back)
+        self.waiting = True
+        self._first = True
+        self._cmds_seen = 0
+
+    def finished(self, time_s: float) -> bool:
+        """``duration_s`` of sim time has run."""
+        return bool(self.duration_s) and time_s >= self.duration_s - 1e-9
+
+    def next_ticks(self) -> int:
+        """Ticks to advance before the next wait: 0 the first time (publish the sample
+        at t = 0, before any command), then ``ticks_per_step``."""
+        if self._first:
+            self._first = False
+            return 0
+        return self.ticks_per_step
+
+    def wait_budget_s(self) -> float:
+        """Wall time to wait for an answer now: ``timeout_s`` while waiting, else 0."""
+        return self.timeout_s if self.waiting else 0.0
+
+    def answered(self, last_command_stamp_s: float, time_s: float) -> bool:
+        """A command reacting to the sample at sim time ``time_s`` has arrived."""
+        return last_command_stamp_s >= time_s - 0.5 * self.period_s
+
+    def after_wait(self, got: bool, command_count: int) -> str | None:
+        """Update the waiting state after a wait; ``command_count`` counts every command
+        received so far. Returns ``"timed_out"`` when a wait just went unanswered (the
+        sim now runs on), ``"back"`` when commands came back after that, else None."""
+        back = got or command_count > self._cmds_seen
+        self._cmds_seen = command_count
+        if self.waiting and not got:
+            self.waiting = False
+            return "timed_out"
+        if not self.waiting and back:
+            self.waiting = True
+            return "back"
+        return None
+
+
+def parse_startup_subscribers(entries, topics) -> dict[str, int]:
+    """``{topic: count}`` from ``'topic=count'`` entries; ``topics`` are the sim's
+    published topics (others are refused).
+
+    Raises
+    ------
+    ScheduleError
+        For an entry not of the form ``topic=count`` with a known topic.
+    """
+    wanted = {}
+    for entry in entries:
+        topic, _, count = str(entry).partition("=")
+        topic = topic.strip()
+        if topic not in topics or not count.strip().isdigit():
+            raise ScheduleError(f"startup_subscribers entry {entry!r} must be 'topic=count' "
+                                f"with topic in {sorted(topics)}")
+        wanted[topic] = int(count)
+    return wanted
+
+
+def validate_ready_topics(entries) -> list[str]:
+    """The ``startup_ready_topics`` entries, stripped; empty entries are dropped.
+
+    Raises
+    ------
+    ScheduleError
+        For an entry that is not a topic name (contains whitespace or '=').
+    """
+    out = []
+    for entry in entries:
+        topic = str(entry).strip()
+        if not topic:
+            continue
+        if any(c.isspace() for c in topic) or "=" in topic:
+            raise ScheduleError(f"startup_ready_topics entry {entry!r} must be a topic name")
+        out.append(topic)
+    return out
+
+
+def startup_missing(command_publisher_matched: bool, subscriber_counts: dict[str, int],
+                    wanted: dict[str, int], ready_flags: dict[str, bool | None]) -> list[str]:
+    """What still keeps lock-step sim time from starting (empty: start).
+
+    ``subscriber_counts[topic]`` is the subscription count of a published topic,
+    ``ready_flags[topic]`` the latest flag received on a ready topic (None: none yet).
+    """
+    out = [] if command_publisher_matched else ["voltage command: no matched publisher"]
+    out += [f"{t} subscribers {subscriber_counts.get(t, 0)}/{n}"
+            for t, n in wanted.items() if subscriber_counts.get(t, 0) < n]
+    out += [f"{t} = {'nothing received' if v is None else v}"
+            for t, v in ready_flags.items() if v is not True]
+    return out

@@ -1,0 +1,192 @@
+"""The sim node's decisions without ROS: time bases, catch-up timer, lock-step
+scheduler, startup gate and the disturbance queue."""
+import math
+
+import pytest
+
+from hasel_sim.disturbances import DisturbanceError, DisturbanceQueue
+from hasel_sim.schedule import (
+    CatchUpTimer,
+    LockstepScheduler,
+    ScheduleError,
+    TimeBase,
+    parse_startup_subscribers,
+    startup_missing,
+    validate_ready_topics,
+)
+
+
+# ---------------------------------------------------------------- time base
+@pytest.mark.parametrize("rtf, publish, sim_time, stamps", [
+    (1.0, False, False, False),      # plain real time, like the driver
+    (1.0, True, False, True),
+    (1.0, False, True, True),        # use_sim_time on the sim: it owns /clock (issue 19)
+    (2.0, False, False, True),
+    (0.0, False, False, True),       # lock-step
+    (0.0, False, True, True),
+])
+def test_time_base_sim_stamps(rtf, publish, sim_time, stamps):
+    tb = TimeBase(rtf, publish, sim_time)
+    assert tb.sim_stamps is stamps
+    assert tb.lockstep is (rtf == 0.0)
+    assert ("/clock" in tb.describe()) is stamps
+
+
+@pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf, True, "1"])
+def test_time_base_rejects_bad_factor(bad):
+    with pytest.raises(ScheduleError, match="real_time_factor"):
+        TimeBase(bad)
+
+
+# ---------------------------------------------------------------- catch-up timer
+def test_catchup_on_time_runs_one_tick_per_callback():
+    t = CatchUpTimer(0.001, 20)
+    runs = [t.due(10.0 + k * 0.001)[0] for k in range(100)]
+    assert runs == [1] * 100 and t.ticks == 100 and t.overruns == 0
+
+
+def test_catchup_late_callback_runs_every_due_tick():
+    t = CatchUpTimer(0.001, 20)
+    t.due(0.0)
+    assert t.due(0.001) == (1, 0)
+    # 7.5 periods late: the ticks due at 2..8 ms plus the 5 % early allowance -> 7
+    assert t.due(0.0085) == (7, 0)
+    assert t.ticks == 9
+    # sim ticks keep the wall schedule: after the catch-up one tick per period again
+    assert t.due(0.0095) == (1, 0)
+
+
+def test_catchup_beyond_max_skips_and_counts_overruns():
+    t = CatchUpTimer(0.001, 20)
+    t.due(0.0)
+    run, skipped = t.due(0.3005)     # a 300 ms stall: 300 ticks due
+    assert run == 20 and skipped == 280 and t.overruns == 280
+    assert t.ticks == 301            # the schedule moved on: no ever-growing backlog
+    assert t.due(0.3015) == (1, 0)
+
+
+def test_catchup_early_callback_still_runs_a_tick():
+    t = CatchUpTimer(0.01, 5)
+    t.due(0.0)
+    assert t.due(0.002)[0] == 1      # early: at least one tick per callback
+    assert t.due(0.02)[0] == 1       # 2 due, 2 run: back on the schedule
+
+
+def test_catchup_counts_every_tick_once_over_a_jittery_run():
+    import random
+    rng = random.Random(3)
+    t = CatchUpTimer(0.001, 50)
+    now, ran, skipped = 0.0, 0, 0
+    for _ in range(5000):
+        now += rng.choice([0.0009, 0.001, 0.0011, 0.004, 0.02])
+        r, s = t.due(now)
+        ran += r
+        skipped += s
+    assert t.ticks == ran + skipped
+    # ran + skipped tracks the wall schedule within one tick (plus the early allowance)
+    assert abs(t.ticks - (now - t.t0) / 0.001) <= 1.06
+    assert skipped == t.overruns == 0        # 20 ms late < 50 ticks: nothing lost
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_catchup_rejects_bad_limit(bad):
+    with pytest.raises(ScheduleError, match="max_catchup_ticks"):
+        CatchUpTimer(0.001, bad)
+    t = CatchUpTimer(0.001, 3)
+    with pytest.raises(ScheduleError):
+        t.max_catchup_ticks = bad
+
+
+# ---------------------------------------------------------------- lock-step
+def test_lockstep_first_step_is_the_t0_sample_then_whole_periods():
+    s = LockstepScheduler(0.005, 0.01, 0.5)
+    assert s.ticks_per_step == 2
+    assert s.next_ticks() == 0
+    assert [s.next_ticks() for _ in range(3)] == [2, 2, 2]
+    assert LockstepScheduler(0.005, 0.001, 0.5).ticks_per_step == 1
+
+
+def test_lockstep_answer_means_the_command_reacts_to_the_newest_sample():
+    s = LockstepScheduler(0.005, 0.01, 0.5)
+    assert s.answered(0.1, 0.1)
+    assert s.answered(0.098, 0.1)            # within half a period (stamp rounding)
+    assert not s.answered(0.09, 0.1)         # answers the previous sample
+    assert not s.answered(-math.inf, 0.0)
+
+
+def test_lockstep_runs_on_after_a_timeout_and_waits_again_when_commands_return():
+    s = LockstepScheduler(0.005, 0.01, 0.2)
+    assert s.wait_budget_s() == 0.2
+    assert s.after_wait(True, 1) is None and s.waiting
+    assert s.after_wait(False, 1) == "timed_out"
+    assert not s.waiting and s.wait_budget_s() == 0.0
+    assert s.after_wait(False, 1) is None        # still nobody
+    assert s.after_wait(False, 2) == "back"      # a new (late) command: a source is back
+    assert s.waiting and s.wait_budget_s() == 0.2
+
+
+def test_lockstep_duration():
+    s = LockstepScheduler(0.005, 0.01, 0.2, duration_s=1.0)
+    assert not s.finished(0.99) and s.finished(1.0 - 1e-12) and s.finished(1.2)
+    assert not LockstepScheduler(0.005, 0.01, 0.2).finished(1e9)
+
+
+@pytest.mark.parametrize("kw", [dict(period_s=0.0), dict(lockstep_period_s=-1.0),
+                                dict(timeout_s=math.nan), dict(duration_s=-1.0)])
+def test_lockstep_rejects_bad_values(kw):
+    args = dict(period_s=0.005, lockstep_period_s=0.01, timeout_s=0.2) | kw
+    with pytest.raises(ScheduleError, match=next(iter(kw))):
+        LockstepScheduler(**args)
+
+
+# ---------------------------------------------------------------- startup gate
+def test_startup_subscribers_parse_and_refuse():
+    topics = {"hasel/measurement", "/clock"}
+    assert parse_startup_subscribers(["hasel/measurement=2", "/clock = 3"], topics) == {
+        "hasel/measurement": 2, "/clock": 3}
+    for bad in ["hasel/other=1", "hasel/measurement", "hasel/measurement=two"]:
+        with pytest.raises(ScheduleError, match="topic=count"):
+            parse_startup_subscribers([bad], topics)
+
+
+def test_ready_topics_validated():
+    assert validate_ready_topics([" hasel/recorder/ready ", ""]) == ["hasel/recorder/ready"]
+    with pytest.raises(ScheduleError):
+        validate_ready_topics(["a=b"])
+
+
+def test_startup_missing_lists_each_unmet_condition():
+    wanted = {"hasel/measurement": 2}
+    assert startup_missing(True, {"hasel/measurement": 2}, wanted, {"r": True}) == []
+    miss = startup_missing(False, {"hasel/measurement": 1}, wanted, {"r": None, "q": False})
+    assert miss[0].startswith("voltage command")
+    assert "hasel/measurement subscribers 1/2" in miss
+    assert "r = nothing received" in miss and "q = False" in miss
+
+
+# ---------------------------------------------------------------- disturbances
+def test_disturbances_in_time_order_and_equal_times_in_arrival_order():
+    q = DisturbanceQueue()
+    q.push(2.0, 1e-4, 0.0)
+    q.push(1.0, 2e-4, 0.0)
+    q.push(1.0, 3e-4, 5.0)
+    assert q.pop_due(0.5) == []
+    due = q.pop_due(1.0)
+    assert [(d.at_s, d.d_u_nm, d.d_a_v) for d in due] == [(1.0, 2e-4, 0.0), (1.0, 3e-4, 5.0)]
+    assert len(q) == 1
+    assert [d.d_u_nm for d in q.pop_due(10.0)] == [1e-4] and len(q) == 0
+
+
+def test_disturbance_stamped_in_the_past_is_due_at_once():
+    q = DisturbanceQueue()
+    q.push(0.0, 1e-4, 0.0)
+    assert len(q.pop_due(5.0)) == 1
+
+
+@pytest.mark.parametrize("bad", [(0.0, math.nan, 0.0), (0.0, 0.0, math.inf), (math.nan, 0.0, 0.0),
+                                 (0.0, True, 0.0), (0.0, "1", 0.0)])
+def test_disturbance_rejects_non_finite(bad):
+    q = DisturbanceQueue()
+    with pytest.raises(DisturbanceError):
+        q.push(*bad)
+    assert len(q) == 0
