@@ -12,7 +12,7 @@ to drive its DAC to a safe value when the host stops talking to it).
 
 Command line (for running a driver against it by hand)::
 
-    hasel-daq-emulator --port 5020 [--config labjack_t7.yaml] [--plant model|first-order]
+    hasel_daq_emulator --port 5020 [--config labjack_t7.yaml] [--plant model|first-order]
 """
 
 from __future__ import annotations
@@ -535,8 +535,8 @@ class DaqEmulator:
 
 
 def main(argv=None) -> int:
-    """``hasel-daq-emulator``: serve the emulated DAQ until SIGINT/SIGTERM."""
-    p = argparse.ArgumentParser(prog="hasel-daq-emulator", description=__doc__.split("\n")[0])
+    """``hasel_daq_emulator``: serve the emulated DAQ until SIGINT/SIGTERM."""
+    p = argparse.ArgumentParser(prog="hasel_daq_emulator", description=__doc__.split("\n")[0])
     p.add_argument("--host", default="127.0.0.1", help="bind address (default loopback)")
     p.add_argument("--port", type=int, default=5020)
     p.add_argument("--config", default=None, help="DAQ YAML (default: packaged labjack_t7.yaml)")
@@ -548,7 +548,7 @@ def main(argv=None) -> int:
     cfg = DaqConfig.from_yaml(args.config)
     emu = DaqEmulator(cfg, args.plant, host=args.host, port=args.port,
                       link_watchdog_s=args.link_watchdog_s).start()
-    print(f"hasel-daq-emulator listening on {args.host}:{emu.port}", flush=True)
+    print(f"hasel_daq_emulator listening on {args.host}:{emu.port}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

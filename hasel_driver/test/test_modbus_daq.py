@@ -19,6 +19,20 @@ from hasel_driver.modbus_daq import (
 YAML = Path(__file__).resolve().parents[1] / "config" / "labjack_t7.yaml"
 
 
+def poll(condition, timeout_s=10.0, period_s=0.01):
+    """Call ``condition()`` until it returns something truthy; return that value.
+
+    Raises AssertionError after ``timeout_s`` (a loaded machine only makes it slower,
+    never makes it pass or fail differently, unlike a fixed sleep)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        assert time.monotonic() < deadline, f"condition not met within {timeout_s:g} s"
+        time.sleep(period_s)
+
+
 def test_packaged_yaml_loads_with_the_trek_scales():
     c = DaqConfig.from_yaml(YAML)
     assert c.dac.gain_v_per_v == 1000.0          # programming gain 1000 V/V
@@ -75,8 +89,13 @@ def test_backend_round_trip_over_modbus(emu_backend):
     emu, b = emu_backend
     assert b.write_voltage(4000.0) == pytest.approx(4000.0)
     assert emu.writes()[-1].dac_v == pytest.approx(4.0)
-    time.sleep(0.2)
-    s = b.read()
+    # the stand-in plant settles with tau = 50 ms: poll until the tip is within 10 %
+    target = 2e-10 * 4000.0 ** 2
+
+    def settled():
+        r = b.read()
+        return r if abs(r.tip_m - target) <= 0.1 * target else None
+    s = poll(settled)
     assert s.voltage_v == pytest.approx(4000.0, rel=1e-6) and s.tip_valid
     assert s.tip_m == pytest.approx(2e-10 * 4000.0 ** 2, rel=0.1)  # the stand-in plant
     assert s.current_valid
@@ -97,8 +116,14 @@ def test_link_cut_raises_backend_error_and_reconnects(emu_backend):
         b.write_voltage(100.0)
     with pytest.raises(BackendError):
         b.connect()
-    time.sleep(0.4)
-    b.connect()
+
+    def reconnected():
+        try:
+            b.connect()
+        except BackendError:
+            return False
+        return True
+    poll(reconnected)      # the emulator listens again after its 0.3 s cut
     assert b.write_voltage(0.0) == 0.0
 
 
@@ -108,8 +133,11 @@ def test_emulated_device_watchdog_zeroes_the_dac():
         b = ModbusDaqBackend(DaqConfig.from_yaml(YAML, port=emu.port))
         b.connect()
         b.write_voltage(3000.0)
-        time.sleep(0.2)
-        writes = emu.writes()
+
+        def zeroed_by_device():
+            w = emu.writes()
+            return w if w[-1].source == "device_watchdog" else None
+        writes = poll(zeroed_by_device)
         last = writes[-1]
         assert last.source == "device_watchdog" and last.voltage_v == 0.0
         # measured from the emulator's own record of the last host write (the host's
