@@ -16,10 +16,13 @@ The three modes (``docs/graph.md``):
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["CatchUpTimer", "LockstepScheduler", "ScheduleError", "TimeBase",
-           "parse_startup_subscribers", "startup_missing", "validate_ready_topics"]
+__all__ = ["CatchUpTimer", "LockstepScheduler", "ScheduleError", "TimeBase", "drop_realtime_scheduling",
+           "parse_startup_subscribers", "startup_missing", "validate_ready_topics",
+           "wait_for_startup"]
 
 
 class ScheduleError(ValueError):
@@ -208,6 +211,52 @@ class LockstepScheduler:
             return "back"
         return None
 
+    def run(self, tick: Callable[[bool], None], spin_once: Callable[[float], None],
+            last_stamp: Callable[[], float], command_count: Callable[[], int],
+            sim_time: Callable[[], float], ok: Callable[[], bool] = lambda: True,
+            on_event: Callable[[str, float], None] | None = None,
+            clock: Callable[[], float] = time.monotonic) -> None:
+        """Run the loop until ``duration_s`` of sim time or ``ok()`` turns false.
+
+        ``tick(advance)`` advances one sensor period and publishes (``False``: only
+        publishes the current sample); ``spin_once(timeout_s)`` runs the node's
+        callbacks; ``last_stamp()`` is the newest measurement stamp a command answered,
+        ``command_count()`` the number of commands received, ``sim_time()`` the rig's
+        time; ``on_event(event, t)`` hears :meth:`after_wait`'s events.
+        """
+        while ok() and not self.finished(sim_time()):
+            n = self.next_ticks()
+            if n == 0:
+                tick(False)   # the sample at t = 0, before any command
+            for _ in range(n):
+                tick(True)
+            t_end, limit = sim_time(), clock() + self.wait_budget_s()
+            while not self.answered(last_stamp(), t_end):
+                left = limit - clock()
+                if left <= 0:
+                    break
+                spin_once(left)
+            spin_once(0.0)   # services, disturbances
+            event = self.after_wait(self.answered(last_stamp(), t_end), command_count())
+            if event and on_event is not None:
+                on_event(event, t_end)
+
+
+def wait_for_startup(missing: Callable[[], list], spin_once: Callable[[float], None],
+                     wait_s: float, settle_s: float,
+                     clock: Callable[[], float] = time.monotonic) -> tuple[list, float]:
+    """Spin until ``missing()`` is empty or ``wait_s`` have passed, then ``settle_s``
+    more (for discovery to settle). Returns (what is still missing, seconds waited
+    before the conditions held or the wait ended)."""
+    t0 = clock()
+    while missing() and clock() < t0 + wait_s:
+        spin_once(0.05)
+    left, waited = missing(), clock() - t0
+    settle = clock() + settle_s
+    while clock() < settle:
+        spin_once(0.02)
+    return left, waited
+
 
 def parse_startup_subscribers(entries, topics) -> dict[str, int]:
     """``{topic: count}`` from ``'topic=count'`` entries; ``topics`` are the sim's
@@ -261,3 +310,20 @@ def startup_missing(command_publisher_matched: bool, subscriber_counts: dict[str
     out += [f"{t} = {'nothing received' if v is None else v}"
             for t, v in ready_flags.items() if v is not True]
     return out
+
+
+def drop_realtime_scheduling() -> bool:
+    """Put every thread of this process back on SCHED_OTHER if it runs under a real-time
+    policy (the lock-step sim runs as fast as it can: under SCHED_FIFO it would starve
+    its core); True if it did. Threads created later inherit the policy."""
+    import os
+
+    if not hasattr(os, "sched_getscheduler") or \
+            os.sched_getscheduler(0) not in (os.SCHED_FIFO, os.SCHED_RR):
+        return False
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass   # a thread that just ended
+    return True

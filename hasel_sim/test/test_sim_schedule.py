@@ -13,6 +13,7 @@ from hasel_sim.schedule import (
     parse_startup_subscribers,
     startup_missing,
     validate_ready_topics,
+    wait_for_startup,
 )
 
 
@@ -190,3 +191,66 @@ def test_disturbance_rejects_non_finite(bad):
     with pytest.raises(DisturbanceError):
         q.push(*bad)
     assert len(q) == 0
+
+
+# ---------------------------------------------------------------- the lock-step loop
+class FakeGraph:
+    """A rig and a controller for LockstepScheduler.run: the controller answers each
+    sample while ``alive`` (after ``delay`` fake seconds), a wall clock that moves only
+    when the sim waits."""
+
+    def __init__(self, period, alive=lambda t: True):
+        self.period, self.t, self.wall = period, 0.0, 0.0
+        self.alive, self.samples, self.stamp, self.count = alive, [], -math.inf, 0
+        self.events = []
+
+    def tick(self, advance):
+        if advance:
+            self.t = round(self.t + self.period, 9)
+        self.samples.append(self.t)
+
+    def spin_once(self, timeout):
+        if self.alive(self.t) and self.stamp < self.t:
+            self.wall += 0.001
+            self.stamp, self.count = self.t, self.count + 1   # the answer to the sample
+        else:
+            self.wall += timeout
+
+    def run(self, sched):
+        sched.run(self.tick, self.spin_once, lambda: self.stamp, lambda: self.count,
+                  lambda: self.t, on_event=lambda e, t: self.events.append((e, t)),
+                  clock=lambda: self.wall)
+
+
+def test_lockstep_loop_answers_every_sample_with_a_live_controller():
+    g = FakeGraph(0.005)
+    g.run(LockstepScheduler(0.005, 0.01, 0.5, duration_s=0.1))
+    assert g.samples[0] == 0.0 and g.t == pytest.approx(0.1)
+    assert g.count == 11 and g.events == []        # t = 0, 0.01, ..., 0.1 each answered
+    assert g.wall == pytest.approx(0.011)          # never waited for a timeout
+
+
+def test_lockstep_loop_runs_on_without_controller_and_waits_again_when_it_returns():
+    g = FakeGraph(0.01, alive=lambda t: not (0.3 < t < 0.6))
+    g.run(LockstepScheduler(0.01, 0.01, 0.2, duration_s=1.0))
+    assert g.events[0] == ("timed_out", pytest.approx(0.31))
+    assert g.events[1][0] == "back" and 0.6 <= g.events[1][1] <= 0.62
+    # one timed-out wait only (0.2 s of wall), then the sim ran on without waiting
+    assert 0.2 <= g.wall <= 0.2 + 0.001 * 100
+    assert g.t == pytest.approx(1.0)
+
+
+def test_wait_for_startup_reports_what_is_missing():
+    wall = [0.0]
+    conds = {"pub": False}
+
+    def spin(timeout):
+        wall[0] += timeout
+        if wall[0] >= 0.5:
+            conds["pub"] = True
+    left, waited = wait_for_startup(lambda: [k for k, v in conds.items() if not v], spin,
+                                    wait_s=10.0, settle_s=1.0, clock=lambda: wall[0])
+    assert left == [] and waited == pytest.approx(0.5, abs=0.06)
+    assert wall[0] >= 1.5                          # settled afterwards
+    left, _ = wait_for_startup(lambda: ["never"], spin, 0.3, 0.0, clock=lambda: wall[0])
+    assert left == ["never"]

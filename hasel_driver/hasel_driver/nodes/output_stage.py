@@ -1,0 +1,193 @@
+"""The output stage's ROS surface, once: the base of the driver node and the sim node.
+
+Both nodes put an :class:`~hasel_driver.safety.OutputGuard` between the voltage
+commands and what applies a voltage (the DAC, the simulated plant). This base holds
+what they share: the ``hasel/output/arm|estop|reset`` services (std_srvs/Trigger),
+the ``hasel/output/status`` publication (OutputStatus, periodic and on every change),
+the count of publishers on the command topic, and the reconfiguration of the guard's
+parameters (validated through GuardConfig, refused while armed).
+
+It lives in hasel_driver beside the safety core it wraps: the sim imports it
+(and the safety core) but nothing here imports a backend, so pymodbus stays out of
+the sim's import path (``tests/test_sim_imports.py`` checks that).
+
+A subclass calls :meth:`init_output_stage` once its parameters are declared and may
+override the hooks: :meth:`guard_now` (the guard's time base), :meth:`stamp_header`,
+:meth:`arm_refusal` (e.g. the DAQ link is down), :meth:`after_arm`,
+:meth:`after_estop` (e.g. write 0 V at once), :meth:`status_output_v` and
+:meth:`check_parameters` (its own run-time parameter rules).
+"""
+from __future__ import annotations
+
+import time
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from hasel_interfaces.msg import OutputStatus
+
+from ..safety import OutputGuard
+from .output_params import GUARD_PARAMS, guard_config_from
+from .rig_topics import ARM_SERVICE, COMMAND_TOPIC, ESTOP_SERVICE, RESET_SERVICE, STATUS_QOS, STATUS_TOPIC
+
+__all__ = ["OutputStageNode"]
+
+
+class OutputStageNode(Node):
+    """A node that drives the high-voltage output through an :class:`OutputGuard`."""
+
+    def init_output_stage(self, guard: OutputGuard, params: dict) -> None:
+        """Create the status publisher, the three services and the parameter callback.
+
+        ``params`` is the node's live parameter dict (updated on every accepted change).
+        """
+        self.guard = guard
+        self.p = params
+        self.status_published = 0
+        self._last_status_key = None
+        self._fault_logged = False
+        self._seen_publishers = -1
+        self.pub_status = self.create_publisher(OutputStatus, STATUS_TOPIC, STATUS_QOS)
+        self.create_service(Trigger, ARM_SERVICE, self._on_arm)
+        self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
+        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    # ------------------------------------------------------------ hooks
+    def guard_now(self) -> float:
+        """Time passed to the guard, s (default: the monotonic clock, as the driver)."""
+        return time.monotonic()
+
+    def stamp_header(self, header) -> None:
+        """Fill ``header`` (stamp and frame) of a published message."""
+        header.stamp = self.get_clock().now().to_msg()
+        header.frame_id = self.p["frame_id"]
+
+    def arm_refusal(self) -> str | None:
+        """Why arming must be refused now (None: allowed)."""
+        return None
+
+    def after_arm(self) -> None:
+        """Called when the output went from disarmed to armed."""
+
+    def after_estop(self) -> None:
+        """Called after the e-stop latched (before the status is published)."""
+
+    def status_output_v(self, status) -> float:
+        """The output voltage reported in OutputStatus (default: the guard's)."""
+        return status.output_voltage_v
+
+    def check_parameters(self, changes: dict) -> str | None:
+        """The subclass's rules for a parameter change: the reason to refuse, or None."""
+        return None
+
+    # ------------------------------------------------------------ services
+    def _on_arm(self, _req, resp):
+        refusal = self.arm_refusal()
+        if refusal:
+            self.guard.disarm()
+            resp.success, resp.message = False, refusal
+        else:
+            was_armed = self.guard.armed
+            resp.success, resp.message = self.guard.arm(self.guard_now())
+            if resp.success and not was_armed:
+                self.after_arm()
+        if resp.success:
+            self.get_logger().info(f"arm: {resp.message}")
+        else:
+            self.get_logger().warning(f"arm refused: {resp.message}")
+        self.publish_status()
+        return resp
+
+    def _on_estop(self, _req, resp):
+        resp.success, resp.message = self.guard.estop()
+        self.get_logger().warning(f"estop: {resp.message}")
+        self.after_estop()
+        self.publish_status()
+        return resp
+
+    def _on_reset(self, _req, resp):
+        resp.success, resp.message = self.guard.reset()
+        self.get_logger().info(f"reset: {resp.message}")
+        self.publish_status()
+        return resp
+
+    # ------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params):
+        changes = {p.name: p.value for p in params}
+        reason = self.check_parameters(changes)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        guard_changes = sorted(n for n in changes if n in GUARD_PARAMS)
+        if guard_changes:
+            if self.guard.armed:
+                return SetParametersResult(successful=False,
+                                           reason="refused: disarm before changing output limits")
+            merged = dict(self.p)
+            merged.update(changes)
+            try:
+                cfg = guard_config_from(merged)
+            except (ValueError, TypeError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            ok, msg = self.guard.reconfigure(cfg)
+            if not ok:
+                return SetParametersResult(successful=False, reason=msg)
+            self.get_logger().info(f"output limits changed: {guard_changes}")
+        self.p.update(changes)
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------ status
+    def check_command_publishers(self) -> int:
+        """Count the publishers on the command topic, log a change, tell the guard."""
+        n = self.count_publishers(COMMAND_TOPIC)
+        if n != self._seen_publishers:
+            # (rclpy forbids one call site logging at two severities: two calls)
+            if n > 1:
+                extra = (" -- rejecting commands (single_publisher_only)"
+                         if self.guard.config.single_publisher_only
+                         else " -- more than one source can drive the amplifier")
+                self.get_logger().warning(f"{n} publisher(s) on {COMMAND_TOPIC}{extra}")
+            else:
+                self.get_logger().info(f"{n} publisher(s) on {COMMAND_TOPIC}")
+            self._seen_publishers = n
+        self.guard.set_command_publishers(n)
+        return n
+
+    def status_changed(self) -> bool:
+        """Armed, e-stop or fault differ from the last published status."""
+        g = self.guard
+        return (g.armed, g.estop_latched, g.faulted) != self._last_status_key
+
+    def log_fault_transition(self) -> None:
+        """Log once when the guard enters a fault."""
+        if self.guard.faulted and not self._fault_logged:
+            self.get_logger().error(f"output fault: {self.guard.status().fault_reason}; "
+                                    "ramping to 0 V, reset required")
+        self._fault_logged = self.guard.faulted
+
+    def publish_status(self) -> None:
+        """Publish OutputStatus now (a publish on a context being shut down is dropped)."""
+        s = self.guard.status()
+        msg = OutputStatus()
+        self.stamp_header(msg.header)
+        msg.level = s.level
+        msg.armed = s.armed
+        msg.estop_latched = s.estop_latched
+        msg.fault = s.fault
+        msg.fault_reason = s.fault_reason
+        msg.requested_voltage_v = float(s.requested_voltage_v)
+        msg.output_voltage_v = float(self.status_output_v(s))
+        msg.voltage_limit_v = float(s.voltage_limit_v)
+        msg.slew_limit_v_per_s = float(s.slew_limit_v_per_s)
+        msg.command_publishers = max(0, int(s.command_publishers))
+        msg.rejected_commands = int(s.rejected_commands)
+        self._last_status_key = (s.armed, s.estop_latched, s.fault)
+        self.log_fault_transition()
+        try:
+            self.pub_status.publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+            return
+        self.status_published += 1
