@@ -34,7 +34,10 @@ def test_graph_rejects_bad_inputs_and_zeroes_without_controller(tmp_path, ros_en
     from hasel_interfaces.srv import SetTipPosition
 
     runner = make_runner(tmp_path, ros_env, drop=("recorder",), overrides=[
-        'sim.startup_subscribers=["/hasel/sim/ground_truth=2", "/clock=3"]'])
+        'sim.startup_subscribers=["/hasel/sim/ground_truth=2", "/clock=3"]',
+        # the 50 ms of sim time the bounds below are written for (the default, 0.5 s, is
+        # chosen for wall-clock jitter, which lock-step sim time does not have)
+        f"sim.watchdog_timeout_s={WATCHDOG_S}"])
     truth, status, commands = [], [], []
     try:
         runner.start(only=["estimator", "controller"])

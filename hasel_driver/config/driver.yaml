@@ -11,7 +11,7 @@ hasel_driver:
     slew_limit_v_per_s: 100000.0    # configured slew limit, V/s
     current_limit_a: 0.002          # Trek 610E: +-2 mA
     load_capacitance_f: 1.0e-08     # actuator capacitance upper bound, F -> slew <= I/C
-    watchdog_timeout_s: 0.05        # no valid command for 50 ms -> ramp to 0 V, fault
+    watchdog_timeout_s: 0.5             # after the first command: no valid command for 0.5 s -> ramp to 0 V, fault (docs/driver.md)
     discharge_ramp_v_per_s: 0.0     # 0 = use the effective slew rate
     single_publisher_only: false    # true: refuse commands while >1 publisher is seen
     drop_commands_stamped_before_arm: true  # a command queued before arming is never applied

@@ -109,7 +109,7 @@ class GuardConfig:
     slew_limit_v_per_s: float = 100_000.0
     current_limit_a: float = 2e-3
     load_capacitance_f: float = 10e-9
-    watchdog_timeout_s: float = 0.05
+    watchdog_timeout_s: float = 0.5
     discharge_ramp_v_per_s: float | None = None
     single_publisher_only: bool = False
 

@@ -41,7 +41,9 @@ def test_config_defaults_match_the_rig():
     assert c.voltage_limit_v == 10_000
     assert c.amplifier_range_v == 10_000
     assert c.current_limit_a == 2e-3
-    assert c.watchdog_timeout_s == 0.05
+    # 0.5 s, not 50 ms: command gaps of 0.26-0.34 s measured under plain ros2 run on a
+    # loaded 2-core machine (docs/driver.md, "Watchdog timeout")
+    assert c.watchdog_timeout_s == 0.5
 
 
 def test_limit_may_not_exceed_amplifier_range():

@@ -31,7 +31,7 @@ hasel_sim:
     slew_limit_v_per_s: 100000.0        # configured slew-rate limit, V/s
     current_limit_a: 0.002              # amplifier current limit, A; with load_capacitance_f it bounds the slew rate
     load_capacitance_f: 1.0e-08          # actuator capacitance (upper bound), F
-    watchdog_timeout_s: 0.05            # no valid command for longer than this -> ramp to 0 V and fault, s
+    watchdog_timeout_s: 0.5             # after the first command: no valid command for 0.5 s -> ramp to 0 V, fault (docs/driver.md)
     discharge_ramp_v_per_s: 0.0         # ramp rate to 0 V on disarm/fault, V/s; 0 = the effective slew rate
     single_publisher_only: false        # reject commands while more than one publisher is seen on /hasel/voltage_command
     sensor:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 __all__ = ["CatchUpTimer", "LockstepScheduler", "ScheduleError", "TimeBase", "drop_realtime_scheduling",
            "parse_startup_subscribers", "startup_missing", "validate_ready_topics",
-           "wait_for_startup"]
+           "lockstep_session", "startup_text", "wait_for_startup"]
 
 
 class ScheduleError(ValueError):
@@ -130,6 +130,11 @@ class CatchUpTimer:
         self.ticks += run
         return run, skipped
 
+    def skip_text(self, skipped: int, sim_time_s: float) -> str:
+        """The log line of ``skipped`` ticks lost at ``sim_time_s``."""
+        return (f"{skipped} tick(s) late by more than {self._max} periods skipped at t = "
+                f"{sim_time_s:.3f} s sim (total {self.overruns}); sim time now lags wall time")
+
 
 class LockstepScheduler:
     """The lock-step loop of ``real_time_factor = 0``: the sampled loop of the paper.
@@ -211,6 +216,13 @@ class LockstepScheduler:
             return "back"
         return None
 
+    def event_text(self, event: str, t: float) -> str:
+        """The log line of an :meth:`after_wait` event at sim time ``t``."""
+        if event == "timed_out":
+            return (f"lock-step: no command for t = {t:.3f} s within {self.timeout_s * 1e3:g} "
+                    "ms; running on without waiting until commands come back")
+        return f"lock-step: commands back at t = {t:.3f} s; waiting for them again"
+
     def run(self, tick: Callable[[bool], None], spin_once: Callable[[float], None],
             last_stamp: Callable[[], float], command_count: Callable[[], int],
             sim_time: Callable[[], float], ok: Callable[[], bool] = lambda: True,
@@ -256,6 +268,13 @@ def wait_for_startup(missing: Callable[[], list], spin_once: Callable[[float], N
     while clock() < settle:
         spin_once(0.02)
     return left, waited
+
+
+def startup_text(left: list, waited_s: float, wait_s: float) -> str:
+    """The log line after :func:`wait_for_startup`."""
+    if left:
+        return f"after {wait_s:g} s still missing: {', '.join(left)}; starting anyway"
+    return f"graph matched after {waited_s:.2f} s"
 
 
 def parse_startup_subscribers(entries, topics) -> dict[str, int]:
@@ -327,3 +346,34 @@ def drop_realtime_scheduling() -> bool:
         except OSError:
             pass   # a thread that just ended
     return True
+
+
+def lockstep_session(sched: LockstepScheduler, *, missing: Callable[[], list],
+                     spin_once: Callable[[float], None], wait_s: float, settle_s: float,
+                     tick: Callable[[bool], None], last_stamp: Callable[[], float],
+                     command_count: Callable[[], int], sim_time: Callable[[], float],
+                     ok: Callable[[], bool], info: Callable[[str], None],
+                     warn: Callable[[str], None],
+                     clock: Callable[[], float] = time.monotonic) -> float:
+    """A whole lock-step run: wait for the startup conditions (:func:`wait_for_startup`),
+    then :meth:`LockstepScheduler.run`, logging through ``info``/``warn``. Returns the
+    wall time of the run, s."""
+    left, waited = wait_for_startup(missing, spin_once, wait_s, settle_s, clock)
+    if left:
+        warn(startup_text(left, waited, wait_s))
+    else:
+        info(startup_text(left, waited, wait_s))
+    info(f"lock-step: {sched.ticks_per_step} tick(s) of {sched.period_s * 1e3:g} ms per "
+         f"wait, wait <= {sched.timeout_s * 1e3:g} ms")
+
+    def on_event(event, t):
+        if event == "timed_out":
+            warn(sched.event_text(event, t))
+        else:
+            info(sched.event_text(event, t))
+    wall0 = clock()
+    sched.run(tick, spin_once, last_stamp, command_count, sim_time, ok, on_event, clock)
+    wall = clock() - wall0
+    info(f"lock-step done: {sim_time():.3f} s sim in {wall:.2f} s wall "
+         f"({sim_time() / max(wall, 1e-9):.2f} x real time)")
+    return wall

@@ -22,6 +22,7 @@ import numpy as np
 from hasel_driver.safety import GuardConfig, OutputGuard
 from hasel_model import ConvergenceError, HaselModel, Plant
 
+from .disturbances import DisturbanceQueue
 from .sensor_model import Reading, SensorConfig, SensorModel
 
 __all__ = ["SimRig", "TickResult"]
@@ -89,6 +90,8 @@ class SimRig:
         self.sensors = SensorModel(sensor_config, seed=seed)
         self.d_u_nm = 0.0
         self.d_a_v = 0.0
+        #: disturbances scheduled ahead (:meth:`schedule_disturbance`)
+        self.disturbances = DisturbanceQueue()
         self.ticks = 0
         self.time_s = 0.0
         self.output_v = 0.0
@@ -100,6 +103,34 @@ class SimRig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
         self.d_u_nm, self.d_a_v = float(d_u_nm), float(d_a_v)
+
+    def schedule_disturbance(self, at_s: float, d_u_nm: float, d_a_v: float):
+        """Hold ``(d_u_nm, d_a_v)`` from time ``at_s`` on (applied by
+        :meth:`apply_due_disturbances`); raises DisturbanceError for non-finite values."""
+        return self.disturbances.push(at_s, d_u_nm, d_a_v)
+
+    def apply_due_disturbances(self, now_s: float) -> list:
+        """Apply every scheduled disturbance due at ``now_s`` (in time order: the last
+        one holds); returns those applied."""
+        due = self.disturbances.pop_due(now_s) if len(self.disturbances) else []
+        for d in due:
+            self.set_disturbance(d.d_u_nm, d.d_a_v)
+        return due
+
+    def describe(self) -> str:
+        """One line for the start-up log: size, extensions, limits, output state."""
+        c = self.guard.config
+        exts = ", ".join(e.describe() for e in self.model.extensions) or "none"
+        return (f"n = {self.model.n}, integrator {self.integrator}; extensions: {exts}; limits "
+                f"+-{c.voltage_limit_v:g} V, watchdog {c.watchdog_timeout_s * 1e3:g} ms from the "
+                f"first command; output {'ARMED' if self.guard.armed else 'DISARMED'}")
+
+    def exit_notes(self) -> list[str]:
+        """What a user should know at exit (integrator retries), one line each."""
+        if not self.substep_retries:
+            return []
+        return [f"{self.substep_retries} period(s) needed smaller integrator steps (implicit "
+                "step did not converge at the full period)"]
 
     def command(self, voltage_v, now_s: float | None = None):
         """Pass a voltage command to the guard (at sim time unless ``now_s`` given)."""

@@ -10,8 +10,10 @@ from hasel_sim.schedule import (
     LockstepScheduler,
     ScheduleError,
     TimeBase,
+    lockstep_session,
     parse_startup_subscribers,
     startup_missing,
+    startup_text,
     validate_ready_topics,
     wait_for_startup,
 )
@@ -124,6 +126,7 @@ def test_lockstep_runs_on_after_a_timeout_and_waits_again_when_commands_return()
     assert s.after_wait(False, 1) is None        # still nobody
     assert s.after_wait(False, 2) == "back"      # a new (late) command: a source is back
     assert s.waiting and s.wait_budget_s() == 0.2
+    assert "running on" in s.event_text("timed_out", 1.0) and "back" in s.event_text("back", 1.0)
 
 
 def test_lockstep_duration():
@@ -254,3 +257,18 @@ def test_wait_for_startup_reports_what_is_missing():
     assert wall[0] >= 1.5                          # settled afterwards
     left, _ = wait_for_startup(lambda: ["never"], spin, 0.3, 0.0, clock=lambda: wall[0])
     assert left == ["never"]
+    assert startup_text(left, 0.3, 0.3) == "after 0.3 s still missing: never; starting anyway"
+    assert startup_text([], 0.52, 10.0) == "graph matched after 0.52 s"
+
+
+def test_lockstep_session_logs_the_gate_the_timeouts_and_the_end():
+    g = FakeGraph(0.01, alive=lambda t: t < 0.2)
+    info, warn = [], []
+    lockstep_session(LockstepScheduler(0.01, 0.01, 0.2, duration_s=0.5), missing=lambda: [],
+                     spin_once=g.spin_once, wait_s=1.0, settle_s=0.0, tick=g.tick,
+                     last_stamp=lambda: g.stamp, command_count=lambda: g.count,
+                     sim_time=lambda: g.t, ok=lambda: True, info=info.append,
+                     warn=warn.append, clock=lambda: g.wall)
+    assert info[0] == "graph matched after 0.00 s"
+    assert len(warn) == 1 and "no command for t = 0.200 s" in warn[0]
+    assert info[-1].startswith("lock-step done: 0.500 s sim")

@@ -32,8 +32,9 @@ GUARD_PARAMETERS = {
     "current_limit_a": (2e-3, "amplifier current limit, A (Trek 610E: 2 mA); with "
                         "load_capacitance_f it bounds the slew rate", (0.0, 1.0), False),
     "load_capacitance_f": (10e-9, "actuator capacitance (upper bound), F", (0.0, 1e-3), False),
-    "watchdog_timeout_s": (0.05, "no valid command for longer than this -> ramp to 0 V and "
-                           "fault, s", (0.001, 10.0), False),
+    "watchdog_timeout_s": (0.5, "armed, after the first valid command: no valid command for "
+                           "longer than this -> ramp to 0 V and fault, s (docs/driver.md: 0.5 s "
+                           "from gaps measured under plain ros2 run)", (0.001, 10.0), False),
     "discharge_ramp_v_per_s": (0.0, "ramp rate to 0 V on disarm/fault, V/s; 0 = the effective "
                                "slew rate", (0.0, 1e9), False),
     "single_publisher_only": (False, "reject commands while more than one publisher is seen on "

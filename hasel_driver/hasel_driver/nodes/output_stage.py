@@ -37,12 +37,17 @@ __all__ = ["OutputStageNode"]
 class OutputStageNode(Node):
     """A node that drives the high-voltage output through an :class:`OutputGuard`."""
 
-    def init_output_stage(self, guard: OutputGuard, params: dict) -> None:
+    def init_output_stage(self, guard: OutputGuard, params: dict, *,
+                          count_publishers_on_status: bool = False) -> None:
         """Create the status publisher, the three services and the parameter callback.
 
-        ``params`` is the node's live parameter dict (updated on every accepted change).
+        ``params`` is the node's live parameter dict (updated on every accepted change);
+        with ``count_publishers_on_status`` every status publication first counts the
+        command topic's publishers (else the subclass calls
+        :meth:`check_command_publishers` on its own timer).
         """
         self.guard = guard
+        self._count_on_status = count_publishers_on_status
         self.p = params
         self.status_published = 0
         self._last_status_key = None
@@ -81,6 +86,19 @@ class OutputStageNode(Node):
     def check_parameters(self, changes: dict) -> str | None:
         """The subclass's rules for a parameter change: the reason to refuse, or None."""
         return None
+
+    # ------------------------------------------------------------ commands
+    def submit_command(self, value, now_s: float):
+        """Pass a received command (a number, or the exception that parsing raised) to
+        the guard; log a rejection or a clamp (throttled). Returns the CommandResult."""
+        res = self.guard.command(value, now_s)
+        if not res.accepted:
+            self.get_logger().warning(f"rejected voltage command: {res.reason} (total "
+                                      f"{self.guard.status().rejected_commands})",
+                                      throttle_duration_sec=1.0)
+        elif res.reason.startswith("clamped"):
+            self.get_logger().warning(f"voltage command {res.reason}", throttle_duration_sec=1.0)
+        return res
 
     # ------------------------------------------------------------ services
     def _on_arm(self, _req, resp):
@@ -168,6 +186,8 @@ class OutputStageNode(Node):
 
     def publish_status(self) -> None:
         """Publish OutputStatus now (a publish on a context being shut down is dropped)."""
+        if self._count_on_status:
+            self.check_command_publishers()
         s = self.guard.status()
         msg = OutputStatus()
         self.stamp_header(msg.header)

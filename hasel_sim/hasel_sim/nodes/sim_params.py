@@ -1,16 +1,19 @@
-"""The sim node's parameter table (hasel_ros's table format) and the ``sensor.*`` table
-built from :class:`~hasel_sim.sensor_model.SensorConfig`. Imports no ROS.
+"""The sim node's parameter table (hasel_ros's table format), the ``sensor.*`` table
+built from :class:`~hasel_sim.sensor_model.SensorConfig`, and the rig built from the
+values (:func:`build_rig`). Imports no rclpy.
 
 A table maps ``name -> (default, description, (min, max) or None, read_only)``;
 ``hasel_sim/config/sim.yaml`` lists the same defaults (a test checks that).
 """
 from __future__ import annotations
 
-from hasel_driver.nodes.output_params import GUARD_PARAMETERS
+from hasel_driver.nodes.output_params import GUARD_PARAMETERS, guard_config_from
 
+from ..plant_factory import build_model, build_parameters
 from ..sensor_model import SensorConfig
+from ..sim_core import SimRig
 
-__all__ = ["PARAMETERS", "sensor_parameters"]
+__all__ = ["PARAMETERS", "build_rig", "sensor_parameters"]
 
 PARAMETERS = {
     # --- time
@@ -97,3 +100,17 @@ def sensor_parameters() -> dict:
         else:
             table["sensor." + key] = (float(value), desc, None, True)
     return table
+
+
+def build_rig(p: dict) -> SimRig:
+    """The :class:`SimRig` (model, guard, sensors) of the parameter values ``p``
+    (both tables); raises on a bad model, guard or sensor configuration."""
+    period_s = 1.0 / p["sensor_rate_hz"]
+    model = build_model(build_parameters(p["n_subsystems"], p["parameters_file"], p["reading"]),
+                        p["extensions"], p["extension_params"])
+    sensors = SensorConfig.from_flat({k[len("sensor."):]: v for k, v in p.items()
+                                      if k.startswith("sensor.")})
+    return SimRig(model, period_s, guard_config=guard_config_from(p), sensor_config=sensors,
+                  integration_step_s=p["integration_step_s"] or period_s,
+                  start_armed=p["start_armed"], seed=p["seed"], refit_rtol=p["refit_rtol"],
+                  integrator=p["integrator"])
