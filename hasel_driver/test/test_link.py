@@ -1,8 +1,9 @@
-"""The driver's exit without ROS: 0 V written and held, or honestly not confirmed."""
+"""The driver's link without ROS: acknowledged writes, retries, and an exit that writes
+and holds 0 V or honestly says it is not confirmed."""
 import pytest
 
 from hasel_driver.backend import Backend, BackendError, Sample
-from hasel_driver.exit_stop import drive_zero_and_close
+from hasel_driver.link import DacLink, drive_zero_and_close
 
 
 class Dac(Backend):
@@ -74,3 +75,24 @@ def test_a_failed_nonzero_write_after_the_last_zero_is_not_confirmed():
               hold_s=0.05, period_s=0.01)
     assert not out.zero_confirmed
     assert "2000 V was sent unacknowledged" in out.message("SIGTERM")
+
+
+def test_link_tracks_acknowledged_and_failed_writes_and_retries():
+    dac = Dac(up=False)
+    link = DacLink(dac, reconnect_period_s=0.5)
+    dac.fail = True
+    assert link.connect(1.0) == "connection refused" and not link.up
+    assert not link.reconnect_due(1.4) and link.reconnect_due(1.5)
+    dac.fail = False
+    assert link.connect(1.5) is None and link.up
+    assert link.write(1500.0) == 1500.0 and link.last_written_v == 1500.0
+    link.write(0.0)
+    dac.up = False                      # the link breaks under a 900 V write
+    with pytest.raises(BackendError):
+        link.write(900.0)
+    assert link.last_written_v == 0.0 and link.unacknowledged_v == 900.0
+    link.drop(2.0)
+    assert not link.up and dac.closed == 1 and link.reconnect_due(2.5)
+    dac.fail = True
+    out = link.stop(hold_s=0.05, period_s=0.01)
+    assert not out.zero_confirmed and "900 V was sent unacknowledged" in out.message("SIGINT")

@@ -1,4 +1,9 @@
-"""The driver's way out: drive and hold 0 V on the DAC, then close the link. No ROS.
+"""The driver's link to its hardware: connection state, acknowledged writes, and the way
+out (drive and hold 0 V, then close). No ROS.
+
+:class:`DacLink` wraps the :class:`~hasel_driver.backend.Backend`: whether the link is
+up, when to retry, the last value the DAC acknowledged and any value whose write
+failed (it may still have reached the DAC).
 
 :func:`drive_zero_and_close` is what the driver node runs on every exit (a signal, a
 shutdown, an exception in a callback), after latching the guard's e-stop. It reports
@@ -20,7 +25,7 @@ from dataclasses import dataclass
 
 from .backend import Backend, BackendError
 
-__all__ = ["ExitOutcome", "drive_zero_and_close"]
+__all__ = ["DacLink", "ExitOutcome", "drive_zero_and_close"]
 
 
 @dataclass(frozen=True)
@@ -83,3 +88,67 @@ def drive_zero_and_close(backend: Backend, link_up: bool, last_written_v: float 
     except Exception:
         pass
     return ExitOutcome(written, last_written_v, 0.0 if written else abs(unacknowledged_v), error)
+
+
+class DacLink:
+    """The backend plus what the driver must know about the link to it.
+
+    Parameters
+    ----------
+    backend : Backend
+    reconnect_period_s : float
+        Retry period after the link is lost or a connect fails, s.
+    """
+
+    def __init__(self, backend: Backend, reconnect_period_s: float):
+        self.backend = backend
+        self.reconnect_period_s = float(reconnect_period_s)
+        self.up = False
+        #: the last value the DAC acknowledged (None: none yet), V
+        self.last_written_v: float | None = None
+        #: largest |value| of a failed write since the last acknowledged one, V
+        self.unacknowledged_v = 0.0
+        self.next_reconnect_s = 0.0
+
+    def connect(self, now_s: float) -> str | None:
+        """Open the link; None when up, else the error (and the next retry is scheduled)."""
+        try:
+            self.backend.connect()
+        except BackendError as exc:
+            self.up = False
+            self.next_reconnect_s = now_s + self.reconnect_period_s
+            return str(exc)
+        self.up = True
+        return None
+
+    def reconnect_due(self, now_s: float) -> bool:
+        return not self.up and now_s >= self.next_reconnect_s
+
+    def write(self, volts: float) -> float:
+        """Program ``volts``; raises BackendError (the value counts as unacknowledged)."""
+        try:
+            self.last_written_v = self.backend.write_voltage(volts)
+        except BackendError:
+            self.unacknowledged_v = max(self.unacknowledged_v, abs(float(volts)))
+            raise
+        self.unacknowledged_v = 0.0
+        return self.last_written_v
+
+    def read(self):
+        return self.backend.read()
+
+    def drop(self, now_s: float) -> None:
+        """The link is lost: close it (quietly) and schedule the retry."""
+        self.up = False
+        try:
+            self.backend.close()
+        except Exception:
+            pass
+        self.next_reconnect_s = now_s + self.reconnect_period_s
+
+    def stop(self, hold_s: float, period_s: float) -> ExitOutcome:
+        """The way out (:func:`drive_zero_and_close`); the link is closed afterwards."""
+        out = drive_zero_and_close(self.backend, self.up, self.last_written_v, hold_s, period_s,
+                                   unacknowledged_v=self.unacknowledged_v)
+        self.up = False
+        return out
