@@ -4,6 +4,7 @@
 # Safety limits can be changed at run time only while the output is disarmed.
 hasel_driver:
   ros__parameters:
+    backend: modbus                 # hasel_driver.backends: modbus (networked DAQ) | mock (in-process, no hardware) | package.module:factory
     rate_hz: 500.0                  # I/O loop: DAC write + sample + /hasel/measurement
     status_rate_hz: 20.0            # /hasel/output/status (also on every state change)
     voltage_limit_v: 10000.0        # |U| limit, V; never above amplifier_range_v

@@ -277,9 +277,10 @@ def startup_text(left: list, waited_s: float, wait_s: float) -> str:
     return f"graph matched after {waited_s:.2f} s"
 
 
-def parse_startup_subscribers(entries, topics) -> dict[str, int]:
+def parse_startup_subscribers(entries, topics, resolve=lambda name: name) -> dict[str, int]:
     """``{topic: count}`` from ``'topic=count'`` entries; ``topics`` are the sim's
-    published topics (others are refused).
+    published topics (others are refused), ``resolve`` maps an entry's name to the form
+    of ``topics`` (the node resolves relative names in its namespace).
 
     Raises
     ------
@@ -289,7 +290,7 @@ def parse_startup_subscribers(entries, topics) -> dict[str, int]:
     wanted = {}
     for entry in entries:
         topic, _, count = str(entry).partition("=")
-        topic = topic.strip()
+        topic = resolve(topic.strip()) if topic.strip() else ""
         if topic not in topics or not count.strip().isdigit():
             raise ScheduleError(f"startup_subscribers entry {entry!r} must be 'topic=count' "
                                 f"with topic in {sorted(topics)}")

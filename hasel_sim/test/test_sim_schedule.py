@@ -148,7 +148,11 @@ def test_startup_subscribers_parse_and_refuse():
     topics = {"hasel/measurement", "/clock"}
     assert parse_startup_subscribers(["hasel/measurement=2", "/clock = 3"], topics) == {
         "hasel/measurement": 2, "/clock": 3}
-    for bad in ["hasel/other=1", "hasel/measurement", "hasel/measurement=two"]:
+    ns = {"/rig2/hasel/measurement"}
+    assert parse_startup_subscribers(["hasel/measurement=1", "/rig2/hasel/measurement=2"], ns,
+                                     resolve=lambda t: t if t[0] == "/" else "/rig2/" + t) == {
+        "/rig2/hasel/measurement": 2}
+    for bad in ["hasel/other=1", "hasel/measurement", "hasel/measurement=two", "=1"]:
         with pytest.raises(ScheduleError, match="topic=count"):
             parse_startup_subscribers([bad], topics)
 

@@ -26,10 +26,10 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from hasel_interfaces.msg import OutputStatus
+from hasel_ros import names, qos
 
 from ..safety import OutputGuard
 from .output_params import GUARD_PARAMS, guard_config_from
-from .rig_topics import ARM_SERVICE, COMMAND_TOPIC, ESTOP_SERVICE, RESET_SERVICE, STATUS_QOS, STATUS_TOPIC
 
 __all__ = ["OutputStageNode"]
 
@@ -53,11 +53,24 @@ class OutputStageNode(Node):
         self._last_status_key = None
         self._fault_logged = False
         self._seen_publishers = -1
-        self.pub_status = self.create_publisher(OutputStatus, STATUS_TOPIC, STATUS_QOS)
-        self.create_service(Trigger, ARM_SERVICE, self._on_arm)
-        self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
-        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
+        self.pub_status = self.create_publisher(OutputStatus, names.OUTPUT_STATUS,
+                                                 qos.OUTPUT_STATUS.pub)
+        self.create_service(Trigger, names.OUTPUT_ARM, self._on_arm)
+        self.create_service(Trigger, names.OUTPUT_ESTOP, self._on_estop)
+        self.create_service(Trigger, names.OUTPUT_RESET, self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def quiet_on_shutdown(self, callback):
+        """``callback`` wrapped for a timer: an exception raised because the context was
+        shut down under it (Ctrl-C while it publishes) ends it quietly instead of
+        reaching the executor, which logs it as a FATAL traceback (issue 19)."""
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception:
+                if self.context.ok():
+                    raise
+        return run
 
     # ------------------------------------------------------------ hooks
     def guard_now(self) -> float:
@@ -158,16 +171,16 @@ class OutputStageNode(Node):
     # ------------------------------------------------------------ status
     def check_command_publishers(self) -> int:
         """Count the publishers on the command topic, log a change, tell the guard."""
-        n = self.count_publishers(COMMAND_TOPIC)
+        n = self.count_publishers(names.VOLTAGE_COMMAND)
         if n != self._seen_publishers:
             # (rclpy forbids one call site logging at two severities: two calls)
             if n > 1:
                 extra = (" -- rejecting commands (single_publisher_only)"
                          if self.guard.config.single_publisher_only
                          else " -- more than one source can drive the amplifier")
-                self.get_logger().warning(f"{n} publisher(s) on {COMMAND_TOPIC}{extra}")
+                self.get_logger().warning(f"{n} publisher(s) on {names.VOLTAGE_COMMAND}{extra}")
             else:
-                self.get_logger().info(f"{n} publisher(s) on {COMMAND_TOPIC}")
+                self.get_logger().info(f"{n} publisher(s) on {names.VOLTAGE_COMMAND}")
             self._seen_publishers = n
         self.guard.set_command_publishers(n)
         return n
