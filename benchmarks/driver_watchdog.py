@@ -43,14 +43,12 @@ def main() -> int:
 
     from hasel_driver.emulator import DaqEmulator, FirstOrderPlant
     from hasel_driver.modbus_daq import DaqConfig
-    from hasel_driver.nodes.driver_node import (
-        ARM_SERVICE,
-        COMMAND_TOPIC,
-        PARAMETERS,
-        RESET_SERVICE,
-        guard_config_from,
-    )
+    from hasel_driver.nodes.driver_params import PARAMETERS
+    from hasel_driver.nodes.output_params import guard_config_from
     from hasel_interfaces.msg import VoltageCommand
+    from hasel_ros.names import OUTPUT_ARM as ARM_SERVICE
+    from hasel_ros.names import OUTPUT_RESET as RESET_SERVICE
+    from hasel_ros.names import VOLTAGE_COMMAND as COMMAND_TOPIC
 
     cfg = guard_config_from({k: v[0] for k, v in PARAMETERS.items()})
     allowed_ms = (cfg.watchdog_timeout_s + args.volts / cfg.effective_discharge_v_per_s) * 1e3

@@ -26,16 +26,13 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from hasel_driver.emulator import DaqEmulator, FirstOrderPlant  # noqa: E402
 from hasel_driver.modbus_daq import DaqConfig  # noqa: E402
-from hasel_driver.nodes.driver_node import (  # noqa: E402
-    ARM_SERVICE,
-    COMMAND_TOPIC,
-    ESTOP_SERVICE,
-    MEASUREMENT_TOPIC,
-    RESET_SERVICE,
-    STATUS_QOS,
-    STATUS_TOPIC,
-)
 from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand  # noqa: E402
+from hasel_ros import names, qos  # noqa: E402
+
+ARM_SERVICE, ESTOP_SERVICE, RESET_SERVICE = names.OUTPUT_ARM, names.OUTPUT_ESTOP, names.OUTPUT_RESET
+COMMAND_TOPIC, MEASUREMENT_TOPIC, STATUS_TOPIC = (names.VOLTAGE_COMMAND, names.MEASUREMENT,
+                                                  names.OUTPUT_STATUS)
+STATUS_QOS = qos.OUTPUT_STATUS.sub
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "hasel_driver" / "config" / "driver.yaml"

@@ -2,7 +2,8 @@
 #   hasel_sim --ros-args --params-file hasel_sim/config/sim.yaml
 # The node declares the same defaults (tests check that the two agree); the
 # sensor defaults and their reasons are in docs/graph.md.
-# extensions, startup_subscribers and startup_ready_topics (string lists) are not listed: an empty YAML list has no type.
+# extensions, startup_subscribers and startup_ready_topics (string lists) are not listed: an empty
+# YAML list has no type; the node declares them with the value [] (so `ros2 param dump` lists them).
 #   e.g. -p 'extensions:=[name]' -p 'extension_params:={name: {k: 1.0}}'
 hasel_sim:
   ros__parameters:
