@@ -9,7 +9,7 @@ parameters (validated through GuardConfig, refused while armed).
 
 It lives in hasel_driver beside the safety core it wraps: the sim imports it
 (and the safety core) but nothing here imports a backend, so pymodbus stays out of
-the sim's import path (``tests/test_sim_imports.py`` checks that).
+the sim's import path (``hasel_sim/test/test_sim_imports.py`` checks that).
 
 A subclass calls :meth:`init_output_stage` once its parameters are declared and may
 override the hooks: :meth:`guard_now` (the guard's time base), :meth:`stamp_header`,
