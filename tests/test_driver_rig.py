@@ -359,8 +359,21 @@ def test_single_publisher_policy_refuses_commands(ros_domain, launch, emulator):
         t0 = time.monotonic()
         client.stream(3000.0, 0.3)
         assert all(w.voltage_v == 0.0 for w in writes_after(emulator, t0))
-        client.wait_status(lambda s: s.rejected_commands > 10 and s.fault, what="rejections")
+        # Every command is rejected, so none is valid: the output stays at 0 V, armed, and
+        # the watchdog -- which times from the first valid command after arming (issue 19)
+        # -- does not run. (Before that rule this waited for a watchdog fault here.)
+        client.wait_status(lambda s: s.rejected_commands > 10 and s.armed and not s.fault,
+                           what="rejections")
+        assert all(w.voltage_v == 0.0 for w in writes_after(emulator, t0))
+        # the intruder gone, the same stream drives the output, and when it stops the
+        # watchdog (running since that first valid command) faults and zeroes it
         client.node.destroy_publisher(intruder)
+        client.wait_status(lambda s: s.command_publishers == 1, timeout=5,
+                           what="1 publisher counted")
+        client.drive_to(emulator, 3000.0)
+        client.wait_status(lambda s: s.fault and "watchdog" in s.fault_reason,
+                           what="watchdog fault after the stream stopped")
+        client.spin_until(lambda: emulator.writes()[-1].voltage_v == 0.0, 5, "0 V at the DAC")
         client.close()
     proc.stop()
 
