@@ -132,3 +132,25 @@ def test_commands_stamped_before_arming_are_never_applied(ros_domain):
         node._on_command(unstamped)
         assert node.guard.status().requested_voltage_v == 800.0
         node.destroy_node()
+
+
+def test_backend_parameter_picks_the_backend(ros_domain):
+    from std_srvs.srv import Trigger
+
+    from hasel_driver.backends import BackendConfigError
+    from hasel_driver.mock_backend import MockBackend
+
+    with ros_context(ros_domain) as ctx:
+        node = DriverNode(context=ctx, parameter_overrides=[Parameter("backend", value="mock")])
+        assert isinstance(node.backend, MockBackend) and node.link.up
+        assert node._on_arm(None, Trigger.Response()).success
+        t_end = time.monotonic() + 0.3
+        while time.monotonic() < t_end:
+            node.submit_command(2000.0, time.monotonic())
+            node._on_loop()
+            time.sleep(0.002)
+        assert node.link.last_written_v == pytest.approx(2000.0)
+        assert node.on_exit() == 0 and node.link.last_written_v == 0.0   # 0 V written on exit
+        node.destroy_node()
+        with pytest.raises(BackendConfigError, match="unknown backend 'labjack'"):
+            DriverNode(context=ctx, parameter_overrides=[Parameter("backend", value="labjack")])

@@ -151,4 +151,5 @@ class DacLink:
         out = drive_zero_and_close(self.backend, self.up, self.last_written_v, hold_s, period_s,
                                    unacknowledged_v=self.unacknowledged_v)
         self.up = False
+        self.last_written_v, self.unacknowledged_v = out.last_acknowledged_v, out.unacknowledged_v
         return out

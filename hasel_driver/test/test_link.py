@@ -96,3 +96,6 @@ def test_link_tracks_acknowledged_and_failed_writes_and_retries():
     dac.fail = True
     out = link.stop(hold_s=0.05, period_s=0.01)
     assert not out.zero_confirmed and "900 V was sent unacknowledged" in out.message("SIGINT")
+    dac.fail, dac.up = False, True
+    link.last_written_v = 700.0
+    assert link.stop(hold_s=0.0, period_s=0.01).written and link.last_written_v == 0.0
