@@ -309,6 +309,35 @@ def test_signal_drives_and_holds_zero_before_exit(rig, sig):
     assert "output at 0 V" in proc.output()
 
 
+@pytest.mark.parametrize("driving, rc", [(False, 0), (True, 2)])
+def test_exit_when_the_link_goes_away_at_the_same_moment(ros_domain, launch, driving, rc):
+    # Ctrl-C of a launch that stops the DAQ side too: no 0 V can be written at exit.
+    # 0 V is confirmed only when it was the last value the DAC acknowledged (rc 0);
+    # otherwise the driver says so and exits 2 (docs/driver.md).
+    emu = DaqEmulator(DaqConfig.from_yaml(DAQ_YAML), FirstOrderPlant(), port=0).start()
+    try:
+        proc = start_driver(launch, emu)
+        with ros_context(ros_domain) as ctx:
+            client = RigClient(ctx)
+            client.wait_ready()
+            if driving:
+                assert client.call("arm").success
+                client.drive_to(emu, 3000.0)
+            emu.cut()                 # the DAQ goes away for good ...
+            os.kill(proc.pid, signal.SIGINT)   # ... at the moment of the Ctrl-C
+            deadline = time.monotonic() + 15
+            while proc.poll() is None and time.monotonic() < deadline:
+                client.stream(3000.0, 0.05) if driving else client.spin_for(0.05)
+            client.close()
+        assert proc.poll() == rc, proc.output()
+        if driving:
+            assert "0 V NOT confirmed" in proc.output()
+        else:
+            assert "last value it acknowledged was 0 V" in proc.output()
+    finally:
+        emu.stop()
+
+
 def test_connection_cut_mid_run(ros_domain, launch):
     # A device watchdog (as a T7 can be configured) zeroes the DAC 250 ms after
     # the host goes silent; the driver faults, reconnects and writes 0 V.
