@@ -26,16 +26,13 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from hasel_driver.emulator import DaqEmulator, FirstOrderPlant  # noqa: E402
 from hasel_driver.modbus_daq import DaqConfig  # noqa: E402
-from hasel_driver.nodes.driver_node import (  # noqa: E402
-    ARM_SERVICE,
-    COMMAND_TOPIC,
-    ESTOP_SERVICE,
-    MEASUREMENT_TOPIC,
-    RESET_SERVICE,
-    STATUS_QOS,
-    STATUS_TOPIC,
-)
 from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand  # noqa: E402
+from hasel_ros import names, qos  # noqa: E402
+
+ARM_SERVICE, ESTOP_SERVICE, RESET_SERVICE = names.OUTPUT_ARM, names.OUTPUT_ESTOP, names.OUTPUT_RESET
+COMMAND_TOPIC, MEASUREMENT_TOPIC, STATUS_TOPIC = (names.VOLTAGE_COMMAND, names.MEASUREMENT,
+                                                  names.OUTPUT_STATUS)
+STATUS_QOS = qos.OUTPUT_STATUS.sub
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "hasel_driver" / "config" / "driver.yaml"
@@ -312,6 +309,35 @@ def test_signal_drives_and_holds_zero_before_exit(rig, sig):
     assert "output at 0 V" in proc.output()
 
 
+@pytest.mark.parametrize("driving, rc", [(False, 0), (True, 2)])
+def test_exit_when_the_link_goes_away_at_the_same_moment(ros_domain, launch, driving, rc):
+    # Ctrl-C of a launch that stops the DAQ side too: no 0 V can be written at exit.
+    # 0 V is confirmed only when it was the last value the DAC acknowledged (rc 0);
+    # otherwise the driver says so and exits 2 (docs/driver.md).
+    emu = DaqEmulator(DaqConfig.from_yaml(DAQ_YAML), FirstOrderPlant(), port=0).start()
+    try:
+        proc = start_driver(launch, emu)
+        with ros_context(ros_domain) as ctx:
+            client = RigClient(ctx)
+            client.wait_ready()
+            if driving:
+                assert client.call("arm").success
+                client.drive_to(emu, 3000.0)
+            emu.cut()                 # the DAQ goes away for good ...
+            os.kill(proc.pid, signal.SIGINT)   # ... at the moment of the Ctrl-C
+            deadline = time.monotonic() + 15
+            while proc.poll() is None and time.monotonic() < deadline:
+                client.stream(3000.0, 0.05) if driving else client.spin_for(0.05)
+            client.close()
+        assert proc.poll() == rc, proc.output()
+        if driving:
+            assert "0 V NOT confirmed" in proc.output()
+        else:
+            assert "last value it acknowledged was 0 V" in proc.output()
+    finally:
+        emu.stop()
+
+
 def test_connection_cut_mid_run(ros_domain, launch):
     # A device watchdog (as a T7 can be configured) zeroes the DAC 250 ms after
     # the host goes silent; the driver faults, reconnects and writes 0 V.
@@ -362,8 +388,21 @@ def test_single_publisher_policy_refuses_commands(ros_domain, launch, emulator):
         t0 = time.monotonic()
         client.stream(3000.0, 0.3)
         assert all(w.voltage_v == 0.0 for w in writes_after(emulator, t0))
-        client.wait_status(lambda s: s.rejected_commands > 10 and s.fault, what="rejections")
+        # Every command is rejected, so none is valid: the output stays at 0 V, armed, and
+        # the watchdog -- which times from the first valid command after arming (issue 19)
+        # -- does not run. (Before that rule this waited for a watchdog fault here.)
+        client.wait_status(lambda s: s.rejected_commands > 10 and s.armed and not s.fault,
+                           what="rejections")
+        assert all(w.voltage_v == 0.0 for w in writes_after(emulator, t0))
+        # the intruder gone, the same stream drives the output, and when it stops the
+        # watchdog (running since that first valid command) faults and zeroes it
         client.node.destroy_publisher(intruder)
+        client.wait_status(lambda s: s.command_publishers == 1, timeout=5,
+                           what="1 publisher counted")
+        client.drive_to(emulator, 3000.0)
+        client.wait_status(lambda s: s.fault and "watchdog" in s.fault_reason,
+                           what="watchdog fault after the stream stopped")
+        client.spin_until(lambda: emulator.writes()[-1].voltage_v == 0.0, 5, "0 V at the DAC")
         client.close()
     proc.stop()
 
