@@ -147,8 +147,6 @@ class IdaPbcController:
         self._Rbar = 1.0 / np.asarray(p.R, float)
         self._Minv = 1.0 / np.asarray(model.M, float)
         self._Linv = 1.0 / np.asarray(p.L, float)
-        self._g1 = np.asarray(p.gamma1, float)
-        self._g2 = np.asarray(p.gamma2, float)
         if equilibria is not None and (not isinstance(equilibria, EquilibriumSolver)
                                        or equilibria.model is not model):
             raise TypeError("equilibria must be an EquilibriumSolver built for the same model")
@@ -282,7 +280,7 @@ class IdaPbcController:
         Q = x[s_Q]
         xs = target.state
         C = self._geo.capacitance(th, x[s_lp])
-        a = self._Rbar * self._g1 * np.cos(self._g2 * th)
+        a = self._Rbar * self._geo.input_gain(th)[0]
         e_th = self._Kb * (th - xs[s_th])
         mp = self._Minv * x[s_p]
         v = (-e_th - mp - self._r55KQ * (Q - xs[s_Q]) + self._Linv * x[s_phi]

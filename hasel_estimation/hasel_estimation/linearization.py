@@ -78,9 +78,7 @@ class StepLinearization:
         p = model.params
         self._Kb, self._Kh, self._invM, self._invL = p.K_b, 0.5 * p.K, 1.0 / model.M, 1.0 / p.L
         self._R, self._b, self._rL, self._Lp = p.R, p.b, p.r_L, p.L_p
-        m = p.m
-        beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
-        self._grav = p.g * p.link_length * (0.5 * m + beyond)
+        self._grav = p.gravity_weights
         self._jk = np.maximum.outer(np.arange(n), np.arange(n))
         self._ix_thth = np.ix_(self.i_th, self.i_th)
         # constant part of (J - R): rows theta/p/phi/Q; the l_p-p coupling d(x) is filled per call

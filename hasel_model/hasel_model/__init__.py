@@ -18,12 +18,13 @@ from .errors import (
                      UnreachableSetpointError,
 )
 from .integrators import FittedDiscreteGradient
+from .invariant_curve import InvariantCurve
 from .model import HaselModel
 from .parameters import DEFAULT_READING, PER_SUBSYSTEM, READINGS, SCALARS, HaselParameters
 from .simulate import Plant, SimulationResult, simulate
 
 __all__ = ["HaselParameters", "HaselModel", "READINGS", "DEFAULT_READING", "PER_SUBSYSTEM",
-           "SCALARS", "EquilibriumSolver", "Equilibrium", "FittedDiscreteGradient", "simulate",
-           "Plant", "SimulationResult", "inputs",
+           "SCALARS", "EquilibriumSolver", "Equilibrium", "FittedDiscreteGradient", "InvariantCurve",
+           "simulate",            "Plant", "SimulationResult", "inputs",
            "HaselModelError", "ParameterError", "StateError", "InputError",
            "UnreachableSetpointError", "ConvergenceError"]

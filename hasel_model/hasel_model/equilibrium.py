@@ -12,47 +12,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq, root
 
 from .errors import ConvergenceError, InputError, UnreachableSetpointError
+from .invariant_curve import InvariantCurve
 from .model import HaselModel
 
-THETA_RANGE_RAD = (-0.6, 1.2)
 # residual accepted for a steady state with backward-bent joints, relative to the
 # chain's weight torque (see EquilibriumSolver._solve)
 KINK_RESIDUAL = 1e-4
-
-
-class InvariantCurve:
-    """l_p = f(theta) from rest, per subsystem, as cubic Hermite splines."""
-
-    def __init__(self, model: HaselModel, n_knots: int = 400):
-        self.model = model
-        geo = model.geometry
-        p = model.params
-        lo, hi = THETA_RANGE_RAD
-        self._splines = []
-        for i in range(model.n):
-            def dl(th, lp, i=i):
-                sub_th = np.full(model.n, th)
-                sub_lp = np.full(model.n, lp[0])
-                return [geo.evaluate(sub_th, sub_lp).d[i]]
-            grids = []
-            for end in (lo, hi):
-                tt = np.linspace(0.0, end, n_knots // 2)
-                sol = solve_ivp(dl, (0.0, end), [p.L_p[i]], t_eval=tt, method="DOP853",
-                                rtol=1e-12, atol=1e-15)
-                grids.append((sol.t, sol.y[0]))
-            th = np.concatenate([grids[0][0][::-1], grids[1][0][1:]])
-            lp = np.concatenate([grids[0][1][::-1], grids[1][1][1:]])
-            dd = np.array([dl(a, [b])[0] for a, b in zip(th, lp, strict=False)])
-            self._splines.append(CubicHermiteSpline(th, lp, dd))
-
-    def __call__(self, theta: np.ndarray) -> np.ndarray:
-        theta = np.asarray(theta, dtype=float)
-        return np.array([s(t) for s, t in zip(self._splines, theta, strict=False)])
 
 
 @dataclass(frozen=True)

@@ -47,9 +47,7 @@ class HaselModel:
         self.layout = StateLayout(n, extra)
         self.size = self.layout.size
         self.M = params.inertia
-        m = params.m
-        beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
-        self._grav = params.g * params.link_length * (0.5 * m + beyond)
+        self._grav = params.gravity_weights
         self._K_half = 0.5 * params.K
         self._sl = self.layout.slices
         for e in self.extensions:

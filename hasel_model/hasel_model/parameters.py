@@ -150,6 +150,14 @@ class HaselParameters:
         """Diagonal of M: each link a uniform rod about its base, m*l^2/3 (kg*m^2)."""
         return self.values["m"] * self.link_length ** 2 / 3.0
 
+    @property
+    def gravity_weights(self) -> np.ndarray:
+        """c_k = g l_k (m_k / 2 + sum_{i>k} m_i) of H_g = sum_k c_k (1 - cos phi_k), J:
+        link k's centre of mass and every link beyond it rise with phi_k (docs/model.md)."""
+        m = self.values["m"]
+        beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
+        return self.g * self.link_length * (0.5 * m + beyond)
+
     # ---------------------------------------------------------- constructors
     @classmethod
     def from_table(cls, n: int = 4, reading: str = DEFAULT_READING, **overrides) -> HaselParameters:
