@@ -112,7 +112,7 @@ def test_plant_fast_full_state_against_the_full_model(model4):
     np.testing.assert_allclose(x["l_p"], ref["l_p"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(x["Q"], ref["Q"], rtol=1e-5, atol=0)
     C = model4.geometry.capacitance(x["theta"], x["l_p"])
-    V_C = plant._fast.derivative(plant._xf, U)[1][1]
+    V_C = plant.solver.simulator.derivative(plant.solver.reduced_state, U)[1][1]
     np.testing.assert_allclose(x["Q"], C * V_C, rtol=1e-12, atol=0)
 
 

@@ -81,10 +81,7 @@ class SimRig:
         self.integrator = "dg" if model.extensions else integrator
         self.plant = Plant(model, max_step_s=step, method=self.integrator)
         if refit_rtol is not None:
-            # Plant does not take refit_rtol yet; its integrator exposes it.
-            integ = getattr(self.plant, "_integ", None)
-            if integ is not None and hasattr(integ, "refit_rtol"):
-                integ.refit_rtol = float(refit_rtol)
+            self.plant.set_refit_rtol(refit_rtol)
         self.guard = OutputGuard(guard_config, start_armed=start_armed, now_s=0.0)
         self.sensors = SensorModel(sensor_config, seed=seed)
         self.d_u_nm = 0.0
