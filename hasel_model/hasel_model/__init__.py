@@ -6,6 +6,8 @@ Pure numpy/scipy; imports no ROS. Entry points:
 >>> model = HaselModel(HaselParameters.default(n=4))
 >>> eq = EquilibriumSolver(model).for_tip(0.02)        # U* and x* for h* = 2 cm
 >>> res = simulate(model, t_s, voltage=eq.voltage_v)   # open-loop step
+
+Actuator families (curling, peano) behind one interface: :mod:`hasel_model.families`.
 """
 from . import inputs
 from .equilibrium import Equilibrium, EquilibriumSolver
@@ -17,6 +19,15 @@ from .errors import (
                      StateError,
                      UnreachableSetpointError,
 )
+from .families import (
+    FAMILY_NAMES,
+    Family,
+    family_of,
+    get_family,
+    load_parameters,
+    make_model,
+    parameters_from_dict,
+)
 from .integrators import FittedDiscreteGradient
 from .invariant_curve import InvariantCurve
 from .model import HaselModel
@@ -27,4 +38,6 @@ __all__ = ["HaselParameters", "HaselModel", "READINGS", "DEFAULT_READING", "PER_
            "SCALARS", "EquilibriumSolver", "Equilibrium", "FittedDiscreteGradient", "InvariantCurve",
            "simulate",            "Plant", "SimulationResult", "inputs",
            "HaselModelError", "ParameterError", "StateError", "InputError",
-           "UnreachableSetpointError", "ConvergenceError"]
+           "UnreachableSetpointError", "ConvergenceError",
+           "FAMILY_NAMES", "Family", "family_of", "get_family", "load_parameters", "make_model",
+           "parameters_from_dict"]

@@ -12,13 +12,13 @@ BASE_UNITS = {"theta": "rad", "l_p": "m", "p": "N*m*s", "phi": "Wb", "Q": "C"}
 class StateLayout:
     """Maps block names to slices of the flat state vector.
 
-    The base blocks are ``theta, l_p, p, phi, Q`` (each of length n, the paper's
-    order); extensions append their own blocks after them.
+    The base blocks are the family's (curling: ``theta, l_p, p, phi, Q``, each of
+    length n, the paper's order); extensions append their own blocks after them.
     """
 
-    def __init__(self, n: int, extra_blocks=()):
+    def __init__(self, n: int, extra_blocks=(), base_blocks=BASE_BLOCKS):
         self.n = n
-        self.blocks: list[tuple[str, int]] = [(b, n) for b in BASE_BLOCKS]
+        self.blocks: list[tuple[str, int]] = [(b, n) for b in base_blocks]
         for name, size in extra_blocks:
             if name in dict(self.blocks):
                 raise StateError(f"state block {name!r} is defined twice")

@@ -33,6 +33,8 @@ class HaselModel:
         Extra PH elements (see ``hasel_model.extensions``).
     """
 
+    family = "curling"
+
     def __init__(self, params: HaselParameters, extensions=()):
         if not isinstance(params, HaselParameters):
             raise TypeError(f"params must be HaselParameters, got {type(params).__name__}")

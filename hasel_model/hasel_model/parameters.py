@@ -102,6 +102,9 @@ class HaselParameters:
     g: float
     reading: str = "custom"
 
+    #: the actuator family these parameters describe (hasel_model.families)
+    family = "curling"
+
     def __post_init__(self):
         if not isinstance(self.n, (int, np.integer)) or isinstance(self.n, bool) or self.n < 1:
             raise ParameterError(f"n (number of subsystems) must be an integer >= 1, got {self.n!r}")
@@ -228,6 +231,10 @@ class HaselParameters:
             raise ParameterError(f"parameters must be a mapping, got {type(data).__name__}")
         d = dict(data)
         d.pop("units", None)
+        family = d.pop("family", "curling")
+        if family != "curling":
+            raise ParameterError(f"HaselParameters hold the curling family; this file is "
+                                 f"family: {family!r} (read it with hasel_model.load_parameters)")
         n = d.pop("n", None)
         if n is None:
             raise ParameterError("parameter file lacks 'n' (number of subsystems)")
@@ -242,7 +249,7 @@ class HaselParameters:
         """Write the parameters to a YAML file (SI units, listed under ``units``)."""
         import yaml
 
-        d = self.to_dict()
+        d = {"family": "curling", **self.to_dict()}
         d["units"] = {k: v[0] for k, v in PER_SUBSYSTEM.items()}
         d["units"].update({k: v[0] for k, v in SCALARS.items()})
         Path(path).write_text(yaml.safe_dump(d, sort_keys=False))

@@ -68,6 +68,9 @@ class DiscreteGradientSolver(PlantSolver):
     name = "dg"
 
     def __init__(self, model, max_step_s: float):
+        if getattr(model, "family", "curling") != "curling":
+            raise InputError(f"Plant(method='dg') integrates the curling family; a "
+                             f"{model.family!r} model runs on method='fast'")
         super().__init__(model, max_step_s)
         self._integ = FittedDiscreteGradient(model, max_step_s)
         self._x = None
@@ -119,8 +122,9 @@ class FastSolver(PlantSolver):
             raise InputError("Plant(method='fast') supports the base model only; use 'dg' "
                              f"for extensions {[e.name for e in model.extensions]}")
         super().__init__(model, max_step_s)
-        from .fast import FastSimulator, elements_of
-        self._fast = FastSimulator(model.params, elements_of(model))
+        from .families import family_of
+        from .fast import elements_of
+        self._fast = family_of(model).fast_simulator(model.params, elements_of(model))
         self._xf = None
         self._cache = None
 
