@@ -21,7 +21,8 @@ from .geometry import PeanoGeometry
 from .parameters import PeanoParameters
 
 STATE_ROWS = kernel.STATE_ROWS
-#: default largest step: the limit barrier's mode (sqrt(k_lim/m) ~ 770 1/s) over 2
+#: default largest step: the limit barrier's mode (sqrt(k_lim/m) ~ 770 1/s) over 2; at 1 ms the
+#: bounce on the lower limit after a release is 2-4 um off a tight reference
 DEFAULT_H_MAX_S = 5e-4
 #: element slots the Peano kernel reads (the shared names); mechanical ones act on q:
 #: creep K_c (N/m) and tau_c (s), friction F_c (N) and omega_s (m/s), tip_load m_L (kg)
