@@ -4,7 +4,8 @@
                    [--init YAML] [--set name=value,...] [--bounds name=lo:hi,...]
                    --out params.yaml [--report DIR] [--json PATH]
 
-DATA is a rosbag2 folder, ``.mcap``, ``.db3``, ``.csv`` or ``.mat``. Exit
+DATA is a rosbag2 folder, ``.mcap``, ``.db3``, ``.csv``/``.txt`` or ``.mat``, or
+paired single-column files ``tip_m=x.txt,voltage_v=u.txt`` with ``--rate HZ``. Exit
 codes: 0 done, 2 bad input (the message says what and how to fix it), 1 the
 fit itself failed.
 """
@@ -50,18 +51,6 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-log", action="store_true", help="fit the parameters themselves, not log(theta)")
     ap.add_argument("--dt", type=float, default=DEFAULT_DT_S, metavar="S",
                     help="simulation step in s (default %(default)s)")
-    ap.add_argument("--resample", type=float, default=None, metavar="S",
-                    help="resample the data to this step in s (default: their median step)")
-    ap.add_argument("--window", default=None, metavar="T0:T1",
-                    help="use only [T0, T1] s of each recording (earlier samples as warm-up)")
-    ap.add_argument("--columns", default="", metavar="CH=NAME,...",
-                    help="CSV/.mat channel names, e.g. t_s=time,voltage_v=U,tip_m=x "
-                         "(channels: t_s, voltage_v, tip_m, current_a)")
-    ap.add_argument("--scale", default="", metavar="CH=FACTOR,...",
-                    help="factors to SI units, e.g. tip_m=1e-3 for mm, voltage_v=1e3 for kV")
-    ap.add_argument("--voltage-source", choices=["measurement", "command"], default="measurement",
-                    help="bags: the measured amplifier voltage (default) or the commanded one")
-    ap.add_argument("--no-unit-check", action="store_true", help="skip the plausibility check of units")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default %(default)s)")
     ap.add_argument("--max-nfev", type=int, default=None, help="limit on residual evaluations")
     ap.add_argument("--out", required=True, metavar="YAML",
@@ -69,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--report", metavar="DIR", help="write report.md and compare plots here")
     ap.add_argument("--json", metavar="PATH", help="write a JSON summary here")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    io.add_input_arguments(ap)
     return ap
 
 
@@ -119,38 +109,6 @@ def _base_and_initial(init_path):
                               "name: value)")
 
 
-def _load_all(paths, role, args):
-    columns = io.parse_mapping(args.columns, "--columns")
-    scale = {k: _number(v, f"--scale {k}") for k, v in _pairs(args.scale, "scale").items()}
-    out = []
-    names = set()
-    for path in paths:
-        opts = {"voltage_source": args.voltage_source} if _is_bag(path) else {}
-        ds = io.load(path, columns=columns or None, scale=scale or None, role=role, **opts)
-        ds = ds.resample(args.resample)
-        if args.window:
-            if ":" not in args.window:
-                raise IdentificationError(f"--window {args.window!r}: give T0:T1 in s")
-            a, b = args.window.split(":", 1)
-            ds = ds.window(None if a == "" else _number(a, "--window start"),
-                           None if b == "" else _number(b, "--window end"))
-        if not args.no_unit_check:
-            ds.check_units()
-        name = ds.name
-        k = 2
-        while name in names:
-            name = f"{ds.name}#{k}"
-            k += 1
-        names.add(name)
-        out.append(ds.replace(name=name))
-    return out
-
-
-def _is_bag(path) -> bool:
-    p = Path(path)
-    return p.is_dir() or p.suffix.lower() in (".mcap", ".db3")
-
-
 class _Progress:
     def __init__(self, quiet: bool):
         self.quiet = quiet
@@ -174,13 +132,16 @@ def run(argv=None) -> int:
         initial.update({k: _number(v, f"--set {k}") for k, v in _pairs(args.set, "set").items()})
         spec = FitSpec(base=base, free=args.free, initial=initial, bounds=_bounds(args.bounds),
                        log_scale=not args.no_log)
-        est = _load_all(args.data, "estimation", args)
-        val = _load_all(args.validate, "validation", args)
+        est = io.load_records(args.data, args, "estimation")
+        val = io.load_records(args.validate, args, "validation")
         if args.split is not None:
             parts = [d.split(args.split) for d in est]
             est = [e for e, _v in parts]
             val = val + [v for _e, v in parts]
         if not args.quiet:
+            for d in est + val:
+                for line in io.describe(d):
+                    print(f"[hasel-identify] {line}", file=sys.stderr)
             print(f"[hasel-identify] {len(est)} estimation and {len(val)} validation dataset(s); "
                   f"free: {', '.join(spec.free)}; dt = {args.dt * 1e3:g} ms", file=sys.stderr)
         result = identify(est, spec, validation=val, dt_s=args.dt, workers=args.workers,

@@ -135,6 +135,7 @@ class FitResult:
             "success": bool(self.success),
             "message": self.message,
             "failed_simulations": len(self.failures),
+            "data": {k: r.dataset.hygiene() for k, r in self.replays.items()},
         }
 
 
@@ -204,7 +205,9 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
     Parameters
     ----------
     datasets : sequence of Dataset
-        Estimation data (uniform time steps; see :meth:`Dataset.resample`).
+        Estimation data. Sampling need not be uniform (the fast path holds the
+        voltage between samples); masked samples and known inputs are handled by
+        the :class:`Dataset` (docs/identification.md, "Data hygiene").
     spec : FitSpec, optional
         What to fit (default: K_b, b, L, gamma1, gamma2 from the default parameters).
     validation : sequence of Dataset
@@ -238,9 +241,6 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
     if not est:
         raise DataError("identify needs at least one estimation dataset")
     val = _check_datasets(validation, "validation")
-    for d in est:
-        if not d.is_uniform:
-            raise DataError(f"dataset {d.name!r} is not uniformly sampled; call .resample() first")
     problem = Problem(spec=spec, datasets=est, dt_s=float(dt_s))
     p = len(spec.free)
     n_res = int(sum(int(np.sum(d.scored)) for d in est))

@@ -41,6 +41,21 @@ def sim_grid(dataset: Dataset, dt_s: float) -> np.ndarray:
     return idx
 
 
+def known_input_knots(dataset: Dataset) -> dict:
+    """The dataset's known inputs as ``{'d_u': (t, v), 'd_a': (t, v)}`` knots starting at t_s[0]."""
+    out = {}
+    t0 = float(dataset.t_s[0])
+    for name, key in (("d_u_nm", "d_u"), ("d_a_v", "d_a")):
+        if name not in dataset.known_inputs:
+            continue
+        kt, kv = dataset.known_inputs[name]
+        i = int(np.searchsorted(kt, t0, side="right")) - 1          # the value held at t0
+        v0 = float(kv[i]) if i >= 0 else 0.0
+        later = kt > t0
+        out[key] = (np.concatenate([[t0], kt[later]]), np.concatenate([[v0], kv[later]]))
+    return out
+
+
 def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S,
                  method: str = "fast", steps=None, return_steps: bool = False,
                  rtol: float = FAST_RTOL):
@@ -77,9 +92,10 @@ def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S
     hasel_model.ConvergenceError
         When the integrator fails.
     """
+    known = known_input_knots(dataset)
     if method == "fast":
         fs = FastSimulator(model.params, elements_of(model), rtol=rtol)
-        run = fs.simulate(dataset.t_s, (dataset.t_s, dataset.voltage_v), steps=steps)
+        run = fs.simulate(dataset.t_s, (dataset.t_s, dataset.voltage_v), steps=steps, **known)
         out = (run.tip_m, run.stats["steps"])
         return out + (run.step_times_s,) if return_steps else out
     if method != "dg":
@@ -88,6 +104,7 @@ def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S
     t = dataset.t_s
     u = inputs.Samples(t, dataset.voltage_v, hold="zoh")
     tg = t[idx]
-    res = simulate(model, tg, u, dt_s=float(np.max(np.diff(tg))) * (1 + 1e-9), energy=False)
+    dist = {k: inputs.Samples(kt, kv, hold="zoh") for k, (kt, kv) in known.items()}
+    res = simulate(model, tg, u, dt_s=float(np.max(np.diff(tg))) * (1 + 1e-9), energy=False, **dist)
     out = (np.interp(t, tg, res.tip_m), res.steps)
     return out + (None,) if return_steps else out

@@ -25,8 +25,10 @@ from ..errors import CorruptDataError, DataError, EmptyDataError, MissingChannel
 
 MEASUREMENT_TOPIC = "/hasel/measurement"
 COMMAND_TOPIC = "/hasel/voltage_command"
+DISTURBANCE_TOPIC = "/hasel/sim/disturbance"
 MEASUREMENT_TYPE = "hasel_interfaces/msg/RigMeasurement"
 COMMAND_TYPE = "hasel_interfaces/msg/VoltageCommand"
+DISTURBANCE_TYPE = "hasel_interfaces/msg/Disturbance"
 VOLTAGE_SOURCES = ("measurement", "command")
 
 
@@ -69,7 +71,7 @@ def typestore(extra_defs: dict | None = None):
     for msgtype, text in (extra_defs or {}).items():
         if msgtype.startswith("hasel_interfaces/") and text:
             types.update(get_types_from_msg(_first_definition(text), msgtype))
-    for msgtype in (MEASUREMENT_TYPE, COMMAND_TYPE):
+    for msgtype in (MEASUREMENT_TYPE, COMMAND_TYPE, DISTURBANCE_TYPE):
         if msgtype in types:
             continue
         text = _msg_text(msgtype)
@@ -96,7 +98,8 @@ def _stamp_ns(msg) -> int:
 
 def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: str = COMMAND_TOPIC,
              voltage_source: str = "measurement", time_source: str = "header",
-             name: str | None = None, role: str = "estimation") -> Dataset:
+             name: str | None = None, role: str = "estimation",
+             disturbance_topic: str = DISTURBANCE_TOPIC) -> Dataset:
     """Load a rosbag2 bag (folder, ``.mcap`` or ``.db3``) into a :class:`Dataset`.
 
     Parameters
@@ -117,9 +120,13 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
     name, role : str
         Passed to :class:`Dataset` (default name: the bag's file name).
 
-    Samples whose ``tip_valid`` is false are dropped (their count is in
-    ``meta['dropped_invalid_tip']``); the current is kept only when every kept
-    sample has ``current_valid``.
+    Samples whose ``tip_valid`` is false are kept but masked (``Dataset.valid``;
+    their count is in ``meta['invalid_tip']``): their voltage still drives the
+    simulation, their tip is never scored or interpolated. The current is kept
+    only when every valid sample has ``current_valid``. ``Disturbance`` messages on
+    ``disturbance_topic`` (the sim's d_u and d_a) become the dataset's
+    ``known_inputs`` ``d_u_nm`` and ``d_a_v``, each value acting from
+    max(header stamp, log time) (the sim applies a past stamp on arrival).
 
     Raises
     ------
@@ -152,25 +159,29 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
                 f"bag {str(p)!r} has no topic {measurement_topic!r}; topics present: {topics}",
                 missing=measurement_topic, available=topics)
         cmd = [c for c in conns if c.topic == command_topic]
+        dist = [c for c in conns if c.topic == disturbance_topic]
         if voltage_source == "command" and not cmd:
             raise MissingChannelError(
                 f"bag {str(p)!r} has no topic {command_topic!r} (voltage_source='command'); "
                 f"topics present: {topics}", missing=command_topic, available=topics)
         defs = {}
-        for c in meas + cmd:
+        for c in meas + cmd + dist:
             text = getattr(getattr(c, "msgdef", None), "data", "") or ""
             defs[c.msgtype] = text
         store = typestore(defs)
         rows = []
         cmds = []
+        dists = []
         try:
-            wanted = meas + (cmd if voltage_source == "command" else [])
+            wanted = meas + (cmd if voltage_source == "command" else []) + dist
             for conn, log_ns, raw in reader.messages(connections=wanted):
                 msg = store.deserialize_cdr(raw, conn.msgtype)
                 ts = _stamp_ns(msg) if time_source == "header" else int(log_ns)
                 if conn.topic == measurement_topic:
                     rows.append((ts, msg.tip_m, bool(msg.tip_valid), msg.voltage_v, msg.current_a,
                                  bool(msg.current_valid)))
+                elif conn.topic == disturbance_topic:
+                    dists.append((max(_stamp_ns(msg), int(log_ns)), float(msg.d_u_nm), float(msg.d_a_v)))
                 else:
                     cmds.append((ts, msg.voltage_v))
         except (EmptyDataError, MissingChannelError):
@@ -187,12 +198,11 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
     ns = np.array([r[0] for r in rows], dtype=np.int64)
     a = np.array([r[1:] for r in rows], dtype=float)
     valid = a[:, 1] > 0.5
-    dropped = int(np.sum(~valid))
-    a = a[valid]
-    ns = ns[valid]
-    if a.shape[0] < 2:
-        raise EmptyDataError(f"bag {str(p)!r}: only {a.shape[0]} measurement(s) with tip_valid "
+    n_invalid = int(np.sum(~valid))
+    if int(np.sum(valid)) < 2:
+        raise EmptyDataError(f"bag {str(p)!r}: only {int(np.sum(valid))} measurement(s) with tip_valid "
                              f"(of {len(rows)}); at least 2 are needed")
+    a[~valid, 0] = np.nan
     ns0 = int(ns[0])
     t = (ns - ns0).astype(float) * 1e-9
     t0 = ns0 * 1e-9
@@ -204,11 +214,23 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
         c_v = np.array([c[1] for c in cmds], dtype=float)
         k = np.searchsorted(c_ns, ns, side="right") - 1
         v = np.where(k >= 0, c_v[np.maximum(k, 0)], 0.0)
-    current = a[:, 3] if np.all(a[:, 4] > 0.5) else None
+    current = a[:, 3] if np.all(a[valid, 4] > 0.5) and np.all(np.isfinite(a[:, 3])) else None
+    known = {}
+    if dists:
+        dists.sort()
+        d_ns = np.array([d[0] for d in dists], dtype=np.int64)
+        keep = np.append(np.diff(d_ns) > 0, True)           # the last of equal stamps wins
+        d_t = (d_ns[keep] - ns0).astype(float) * 1e-9
+        darr = np.array([d[1:] for d in dists], dtype=float)[keep]
+        for j, key in enumerate(("d_u_nm", "d_a_v")):
+            if np.any(darr[:, j] != 0.0):
+                known[key] = (d_t, darr[:, j])
     meta = {"source": str(p), "format": "rosbag2", "measurement_topic": measurement_topic,
             "voltage_source": voltage_source, "time_source": time_source, "t0_stamp_s": t0,
-            "dropped_invalid_tip": dropped, "topics": topics}
-    return Dataset(t_s=t, voltage_v=v, tip_m=a[:, 0], current_a=current, name=label, role=role, meta=meta)
+            "invalid_tip": n_invalid, "topics": topics,
+            "disturbance_messages": len(dists)}
+    return Dataset(t_s=t, voltage_v=v, tip_m=a[:, 0], current_a=current, name=label, role=role, meta=meta,
+                   valid=valid, known_inputs=known)
 
 
 def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Iterable | None = None,
@@ -232,6 +254,7 @@ def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Iterabl
     Time = store.types["builtin_interfaces/msg/Time"]
     Meas = store.types[MEASUREMENT_TYPE]
     Cmd = store.types[COMMAND_TYPE]
+    Dist = store.types[DISTURBANCE_TYPE]
 
     ns0 = int(round(t0_stamp_s * 1e9))
 
@@ -250,13 +273,31 @@ def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Iterabl
         if commands is not None:
             for tc, vc in commands:
                 events.append((float(tc), -1, float(vc)))
+        known = dataset.known_inputs
+        cd = w.add_connection(DISTURBANCE_TOPIC, DISTURBANCE_TYPE, typestore=store) if known else None
+        if known:
+            kt = np.unique(np.concatenate([k[0] for k in known.values()]))
+
+            def held(name):
+                if name not in known:
+                    return np.zeros(kt.size)
+                a, b = known[name]
+                return b[np.maximum(np.searchsorted(a, kt, side="right") - 1, 0)] * (kt >= a[0])
+
+            for tk, du, da in zip(kt, held("d_u_nm"), held("d_a_v"), strict=True):
+                events.append((float(tk), -2, (float(du), float(da))))
         events.sort(key=lambda e: (e[0], e[1]))
         for ts, kind, val in events:
             st, ns = stamp(ts)
-            if kind == 0:
+            if kind == -2:
+                msg = Dist(header=Header(stamp=st, frame_id=""), d_u_nm=val[0], d_a_v=val[1])
+                w.write(cd, ns, store.serialize_cdr(msg, DISTURBANCE_TYPE))
+            elif kind == 0:
                 i = val
-                msg = Meas(header=Header(stamp=st, frame_id=""), tip_m=float(dataset.tip_m[i]),
-                           tip_valid=True, voltage_v=float(dataset.voltage_v[i]),
+                ok = bool(dataset.valid[i])
+                msg = Meas(header=Header(stamp=st, frame_id=""),
+                           tip_m=float(dataset.tip_m[i]) if ok else 0.0,
+                           tip_valid=ok, voltage_v=float(dataset.voltage_v[i]),
                            current_a=float(dataset.current_a[i]) if has_cur else 0.0,
                            current_valid=has_cur)
                 w.write(cm, ns, store.serialize_cdr(msg, MEASUREMENT_TYPE))
