@@ -17,8 +17,10 @@ from .errors import (
                      FitSpecError,
                      IdentificationError,
                      MissingChannelError,
+                     ModelMismatchError,
                      NaNSampleError,
                      NonMonotonicTimeError,
+                     PlausibilityError,
                      UnitError,
 )
 from .fit import FitResult, identify, uncertainty
@@ -31,4 +33,4 @@ __all__ = ["io", "Dataset", "FitSpec", "ExtensionSpec", "DefaultBuilder", "DEFAU
            "FitResult", "uncertainty", "replay", "ReplayResult", "simulate_tip", "DEFAULT_DT_S",
            "nrmse_fit_pct", "rmse", "IdentificationError", "DataError", "EmptyDataError",
            "CorruptDataError", "MissingChannelError", "NaNSampleError", "NonMonotonicTimeError",
-           "UnitError", "FitSpecError", "FitError"]
+           "UnitError", "FitSpecError", "FitError", "PlausibilityError", "ModelMismatchError"]

@@ -21,7 +21,7 @@ from pathlib import Path
 from hasel_model import HaselModelError, HaselParameters
 
 from . import io
-from .errors import FitError, IdentificationError
+from .errors import FitError, IdentificationError, ModelMismatchError
 from .fit import identify
 from .simulation import DEFAULT_DT_S
 from .spec import DEFAULT_FREE, FitSpec
@@ -146,6 +146,9 @@ def run(argv=None) -> int:
                   f"free: {', '.join(spec.free)}; dt = {args.dt * 1e3:g} ms", file=sys.stderr)
         result = identify(est, spec, validation=val, dt_s=args.dt, workers=args.workers,
                           max_nfev=args.max_nfev, progress=_Progress(args.quiet))
+    except ModelMismatchError as exc:
+        print(f"hasel-identify: refused: {exc}", file=sys.stderr)
+        return 1
     except FitError as exc:
         print(f"hasel-identify: the fit failed: {exc}", file=sys.stderr)
         return 1

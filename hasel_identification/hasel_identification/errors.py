@@ -52,3 +52,20 @@ class FitSpecError(IdentificationError, ValueError):
 
 class FitError(IdentificationError, RuntimeError):
     """The fit could not be carried out (e.g. the model failed at the initial guess)."""
+
+
+class ModelMismatchError(FitError):
+    """The model family cannot represent the record: the residual stays large and structured."""
+
+
+class PlausibilityError(ModelMismatchError):
+    """The fit needs a parameter outside its physically plausible range (the message says which, and why).
+
+    Attributes
+    ----------
+    entries : list of (name, value, (low, high, unit, reason))
+    """
+
+    def __init__(self, message, entries=()):
+        super().__init__(message)
+        self.entries = list(entries)

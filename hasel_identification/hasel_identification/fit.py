@@ -31,8 +31,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from . import plausibility
 from .dataset import Dataset
-from .errors import DataError, FitError
+from .errors import DataError, FitError, ModelMismatchError, PlausibilityError
 from .evaluator import Evaluator, Problem
 from .replay import replay
 from .simulation import DEFAULT_DT_S
@@ -199,7 +200,8 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
              diff_step: float = 1e-3, max_nfev: int | None = None, ftol: float = 1e-6,
              xtol: float = 1e-6, progress: Callable[[dict], None] | None = None,
              correlation_threshold: float = CORRELATION_THRESHOLD,
-             freeze_steps: bool = True) -> FitResult:
+             freeze_steps: bool = True, family: str = plausibility.DEFAULT_FAMILY,
+             check_plausible: bool = True) -> FitResult:
     """Fit the free parameters of ``spec`` to estimation datasets.
 
     Parameters
@@ -230,6 +232,13 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
     freeze_steps : bool
         Simulate every point on the step sequence of the first run (see the
         module docstring); False re-adapts the steps at every residual.
+    family : str
+        Actuator family whose plausible ranges apply (:mod:`.plausibility`).
+    check_plausible : bool
+        True (default): trial points outside a plausible range are not simulated
+        (they get the penalty residual, so the search backs off); a start outside,
+        or a solution pinned on a range edge, raises :class:`PlausibilityError`; a
+        large structured residual at the solution raises :class:`ModelMismatchError`.
 
     Returns
     -------
@@ -247,9 +256,14 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
     if n_res <= p:
         raise DataError(f"{n_res} scored samples cannot identify {p} parameters")
     method = "trf" if spec.bounded else "lm"
+    if check_plausible:
+        bad = plausibility.outside(spec.values0, spec.free, family)
+        if bad:
+            raise PlausibilityError(f"the initial guess lies outside the plausible range of the {family} "
+                                    f"family: {plausibility.describe(bad)}", bad)
     h = float(diff_step)
     cache = {}
-    state = {"evaluations": 0, "last_J": None, "frozen": None}
+    state = {"evaluations": 0, "last_J": None, "frozen": None, "implausible": 0}
 
     with Evaluator(problem, workers=workers) as ev:
         def report(stage, z, r):
@@ -277,6 +291,15 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
                 if len(cache) > 8:
                     cache.clear()
                     spec_cols.clear()
+                if check_plausible and plausibility.outside(spec.from_z(z), spec.free, family):
+                    # not this actuator: no simulation, a cost far above any fit (LM backs off)
+                    r = np.concatenate([problem.penalty(d) for d in range(len(est))])
+                    cache[k] = (r, state["frozen"])
+                    spec_cols[k] = {}
+                    state["evaluations"] += 1
+                    state["implausible"] += 1
+                    report("implausible", z, r)
+                    return r
                 frozen = state["frozen"]
                 # with frozen steps the first columns of the Jacobian at z can be
                 # simulated now, on the cores that would idle during this residual;
@@ -329,6 +352,17 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         sol = least_squares(fun, z0, **kw)
         z = sol.x
         r = fun(z)
+        if check_plausible:
+            tol = (plausibility.EDGE_LOG_TOL_TRIED if state["implausible"]
+                   else plausibility.EDGE_LOG_TOL)
+            edge = plausibility.at_edge(spec.from_z(z), spec.free, family, tol)
+            if edge:
+                raise PlausibilityError(
+                    f"the {family} model family cannot represent this record: the fit stopped on "
+                    f"the edge of the plausible range: {plausibility.describe(edge)}. The record asks "
+                    "for a parameter this actuator cannot have: check the units (--scale) and "
+                    "that the record is this family; "
+                    "no fit is reported", edge)
         last = state["last_J"]
         J = last[1] if last is not None and last[0] == key(z) else jac(z)
         cov, std, corr, cond, s = uncertainty(J, r, spec.dtheta_dz(z))
@@ -344,6 +378,12 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
     for d in est + val:
         replays[d.name] = replay(d, model, dt_s=dt_s)
     fit_est = {d.name: replays[d.name].fit_pct for d in est}
+    if check_plausible:
+        for d in est:
+            rp = replays[d.name]
+            why = plausibility.mismatch_reason(rp.fit_pct, rp.residual_m[d.scored], family)
+            if why:
+                raise ModelMismatchError(f"dataset {d.name!r}: {why}")
     fit_val = {d.name: replays[d.name].fit_pct for d in val}
     names = list(spec.free)
     pairs = []

@@ -58,6 +58,9 @@ MISMATCH_FIT_PCT = 50.0
 MISMATCH_AUTOCORR = 0.5
 #: A solution within this relative distance (in log) of a range edge counts as pinned there.
 EDGE_LOG_TOL = 0.01
+#: The same after the search has tried trial points outside the range (it backs off from the
+#: edge, so it stops short of it): within a factor e^0.3 = 1.35 of the edge.
+EDGE_LOG_TOL_TRIED = 0.3
 
 _BASE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(\[\d+\])?$")
 
@@ -83,8 +86,8 @@ def outside(values: dict, names, family: str = DEFAULT_FAMILY) -> list:
     return out
 
 
-def at_edge(values: dict, names, family: str = DEFAULT_FAMILY) -> list:
-    """``[(name, value, range), ...]`` of values on (or beyond) a range edge (within EDGE_LOG_TOL)."""
+def at_edge(values: dict, names, family: str = DEFAULT_FAMILY, tol: float = EDGE_LOG_TOL) -> list:
+    """``[(name, value, range), ...]`` of values on (or beyond) a range edge (within ``tol`` in log)."""
     out = []
     for n in names:
         r = range_of(n, family)
@@ -94,7 +97,7 @@ def at_edge(values: dict, names, family: str = DEFAULT_FAMILY) -> list:
         if not math.isfinite(v) or v <= 0:
             out.append((n, v, r))
             continue
-        if math.log(v / r[0]) < EDGE_LOG_TOL or math.log(r[1] / v) < EDGE_LOG_TOL:
+        if math.log(v / r[0]) < tol or math.log(r[1] / v) < tol:
             out.append((n, v, r))
     return out
 
