@@ -7,8 +7,9 @@ the fit's step, so the benchmark measures speed, not discretisation), with
 20 µm tip noise; the fit starts from the defaults. Printed: the wall time of
 one serial simulation of the record (the in-run baseline), the fit's wall
 time, simulations and time per simulation inside the fit, the ratio of the
-fit to one simulation, the recovered parameters, and last ``identify_s: X``
-(target <= 10 s on 2 cores).
+fit to one simulation, the recovered parameters, what the record determines
+(identifiability), ``residual_evaluations: N`` and last ``identify_s: X``
+(target <= 10 s on 2 cores; timings on a loaded machine are indicative only).
 """
 from __future__ import annotations
 
@@ -19,8 +20,8 @@ import time
 import numpy as np
 
 from hasel_identification import FitSpec, identify, simulate_tip
-from hasel_identification.synthetic import excitation, synthetic_dataset
-from hasel_model import HaselModel, HaselParameters
+from hasel_identification.synthetic import benchmark_record
+from hasel_model import HaselModel
 
 
 def main(argv=None) -> int:
@@ -33,12 +34,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    P = HaselParameters.default(args.n)
-    factors = {"K_b": 1.12, "b": 0.9, "L": 1.15, "gamma1": 0.93, "gamma2": 1.08}
-    truth = P.replace(**{k: float(P.values[k][0]) * f for k, f in factors.items()})
-    t, v = excitation(args.duration, 1.0 / args.rate, seed=args.seed)
     t0 = time.perf_counter()
-    data = synthetic_dataset(truth, t, v, noise_m=20e-6, seed=args.seed, dt_sim_s=args.dt)
+    truth, P, data = benchmark_record(args.duration, args.rate, args.n, args.seed, args.dt)
     t_data = time.perf_counter() - t0
     t0 = time.perf_counter()
     simulate_tip(HaselModel(P), data, args.dt)
@@ -66,6 +63,9 @@ def main(argv=None) -> int:
         worst = max(worst, abs(z))
         print(f"  {n:7s} {res.values[n]:.6g} ± {res.std_errors[n]:.2g} (true {tv:.6g}, error {z:+.2f} σ)")
     print(f"worst error: {worst:.2f} σ; converged: {res.success}")
+    for line in res.identifiability_text():
+        print(f"  identifiability: {line}")
+    print(f"residual_evaluations: {res.nfev}")
     print(f"identify_s: {res.wall_s:.2f}")
     return 0
 

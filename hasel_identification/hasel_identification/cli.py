@@ -177,6 +177,8 @@ def run(argv=None) -> int:
         print(f"  fit validation {k}: {v:.2f} %")
     print(f"  condition number {result.condition_number:.3g}; correlated: "
           f"{result.correlated_pairs or 'none'}")
+    for line in result.identifiability_text():
+        print(f"  {line}")
     print(f"parameters written to {args.out}")
     return 0 if result.success else 1
 

@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import plausibility
+from . import identifiability, plausibility
 from .dataset import Dataset
 from .errors import DataError, FitError, ModelMismatchError, PlausibilityError
 from .evaluator import Evaluator, Problem
@@ -105,6 +105,21 @@ class FitResult:
     dt_s: float = DEFAULT_DT_S
     failures: list = dataclasses.field(default_factory=list)
     parallel: str = ""
+    identifiability: dict = dataclasses.field(default_factory=dict)
+
+    def identifiability_text(self) -> list:
+        """What the record determines, what it does not (held at the start), and what would pin it."""
+        if not self.identifiability:
+            return []
+        lines = identifiability.text(self.identifiability)
+        for h in self.identifiability.get("held", []):
+            lines.append(f"held at the start (not determined at the start point): {h}")
+        inf = self.identifiability.get("std_inflation", 1.0)
+        if inf > 1.05:
+            lines.append(f"standard errors inflated x{math.sqrt(inf):.3g}: the residual is not white "
+                         f"(lag-1 autocorrelation {self.identifiability['residual_autocorr']:.3f}), "
+                         "so the model misses something or the noise is coloured")
+        return lines
 
     @property
     def rel_std_errors(self) -> dict:
@@ -137,10 +152,18 @@ class FitResult:
             "message": self.message,
             "failed_simulations": len(self.failures),
             "data": {k: r.dataset.hygiene() for k, r in self.replays.items()},
+            "identifiability": self.identifiability,
         }
 
 
-def uncertainty(J: np.ndarray, r: np.ndarray, dtheta_dz: np.ndarray):
+def _noise_floor(datasets) -> float:
+    """The tip's white-noise std estimated from the data alone (rms over the datasets)."""
+    vals = [identifiability.noise_floor(d.tip_m, d.scored) for d in datasets]
+    vals = [v for v in vals if math.isfinite(v)]
+    return float(np.sqrt(np.mean(np.square(vals)))) if vals else math.nan
+
+
+def uncertainty(J: np.ndarray, r: np.ndarray, dtheta_dz: np.ndarray, inflation: float = 1.0):
     """Covariance, standard errors, correlation and condition number at a solution.
 
     Parameters
@@ -148,6 +171,10 @@ def uncertainty(J: np.ndarray, r: np.ndarray, dtheta_dz: np.ndarray):
     J : (N, p) Jacobian of the residual in fitted coordinates z.
     r : (N,) residual at the solution.
     dtheta_dz : (p,) diagonal of d(theta)/dz.
+    inflation : float
+        Variance factor for a residual that is not white: (1 + rho) / (1 - rho)
+        for lag-1 autocorrelation rho (an AR(1) residual carries fewer independent
+        samples than it has); 1 for white noise.
 
     Returns
     -------
@@ -156,7 +183,7 @@ def uncertainty(J: np.ndarray, r: np.ndarray, dtheta_dz: np.ndarray):
     N, p = J.shape
     if N <= p:
         raise FitError(f"{N} residuals cannot give standard errors of {p} parameters")
-    s2 = float(r @ r) / (N - p)
+    s2 = float(r @ r) / (N - p) * float(inflation)
     norms = np.linalg.norm(J, axis=0)
     safe = np.where(norms > 0, norms, 1.0)
     Jn = J / safe
@@ -180,7 +207,7 @@ def uncertainty(J: np.ndarray, r: np.ndarray, dtheta_dz: np.ndarray):
     np.fill_diagonal(corr, 1.0)
     if not math.isfinite(cond):
         std = np.full(p, math.inf)
-    return cov, std, corr, cond, math.sqrt(s2)
+    return cov, std, corr, cond, math.sqrt(s2 / float(inflation))
 
 
 def _check_datasets(datasets, role):
@@ -201,7 +228,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
              xtol: float = 1e-6, progress: Callable[[dict], None] | None = None,
              correlation_threshold: float = CORRELATION_THRESHOLD,
              freeze_steps: bool = True, family: str = plausibility.DEFAULT_FAMILY,
-             check_plausible: bool = True) -> FitResult:
+             check_plausible: bool = True, whiten: bool = True) -> FitResult:
     """Fit the free parameters of ``spec`` to estimation datasets.
 
     Parameters
@@ -239,6 +266,11 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         (they get the penalty residual, so the search backs off); a start outside,
         or a solution pinned on a range edge, raises :class:`PlausibilityError`; a
         large structured residual at the solution raises :class:`ModelMismatchError`.
+    whiten : bool
+        True (default, 'lm' only): analyse the Jacobian at the start
+        (:mod:`.identifiability`), hold the directions the record does not
+        determine, and fit the rest in whitened coordinates (no crawling along
+        valleys). False: plain LM in z.
 
     Returns
     -------
@@ -277,6 +309,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             return tuple(np.round(np.asarray(z, dtype=float), 15))
 
         spec_cols = {}
+        jcache = {}
 
         def column_point(z, j):
             """The point of column j's forward difference at z, and its step."""
@@ -315,6 +348,10 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             return cache[k][0]
 
         def jac(z):
+            if key(z) in jcache:
+                return jcache[key(z)]
+            if len(jcache) > 4:
+                jcache.clear()
             # Forward differences, every column on the base point's step sequence:
             # adaptive steps would change with the parameters and add noise at the
             # tolerance level to the differences. With frozen steps the base point's
@@ -332,6 +369,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             cols.update(zip(todo, sims, strict=False))
             J = np.column_stack([(cols[j] - f0) / column_point(z, j)[1] for j in range(p)])
             state["last_J"] = (key(z), J)
+            jcache[key(z)] = J
             report("jacobian", z, f0)
             return J
 
@@ -343,14 +381,34 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             state["frozen"] = cache[key(z0)][1]
             cache.clear()                  # z0 again, on its own replayed steps
             spec_cols.clear()
-        kw = dict(jac=jac, method=method, ftol=ftol, xtol=xtol, gtol=1e-10, x_scale=1.0)
+        kw = dict(method=method, ftol=ftol, xtol=xtol, gtol=1e-10, x_scale=1.0)
         if method == "trf":
             kw["bounds"] = spec.z_bounds()
             kw["max_nfev"] = max_nfev or 50
         else:
             kw["max_nfev"] = max_nfev or 50 * (p + 1)
-        sol = least_squares(fun, z0, **kw)
-        z = sol.x
+        names = list(spec.free)
+        sigma = _noise_floor(est)
+        ident = None
+        if method == "lm" and whiten and math.isfinite(sigma) and sigma > 0:
+            ident = identifiability.analyse(jac(z0), names, sigma, family)
+            keep = [k for k in range(p) if k not in ident["undetermined"]]
+            if not keep:
+                raise FitError("the record determines none of the free parameters: "
+                               + "; ".join(identifiability.text(ident)))
+            T = ident["V"][:, keep] / ident["S"][keep]
+
+            def wfun(w):
+                return fun(z0 + T @ w)
+
+            def wjac(w):
+                return jac(z0 + T @ w) @ T
+
+            sol = least_squares(wfun, np.zeros(len(keep)), jac=wjac, **kw)
+            z = z0 + T @ sol.x
+        else:
+            sol = least_squares(fun, z0, jac=jac, **kw)
+            z = sol.x
         r = fun(z)
         if check_plausible:
             tol = (plausibility.EDGE_LOG_TOL_TRIED if state["implausible"]
@@ -363,9 +421,19 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
                     "for a parameter this actuator cannot have: check the units (--scale) and "
                     "that the record is this family; "
                     "no fit is reported", edge)
-        last = state["last_J"]
-        J = last[1] if last is not None and last[0] == key(z) else jac(z)
-        cov, std, corr, cond, s = uncertainty(J, r, spec.dtheta_dz(z))
+        J = jac(z)
+        rho = plausibility.lag1_autocorrelation(r)
+        inflation = (1.0 + max(rho, 0.0)) / (1.0 - min(max(rho, 0.0), 0.99))
+        cov, std, corr, cond, s = uncertainty(J, r, spec.dtheta_dz(z), inflation=inflation)
+        final_ident = identifiability.analyse(J, names, s * math.sqrt(inflation), family)
+        if ident is not None:
+            final_ident["held"] = [ident["directions"][k]["combination"] for k in ident["undetermined"]]
+            final_ident["experiments"] = list(dict.fromkeys(ident["experiments"]
+                                                            + final_ident["experiments"]))
+        else:
+            final_ident["held"] = []
+        final_ident["residual_autocorr"] = rho
+        final_ident["std_inflation"] = inflation
         all_vals = spec.from_z(z)
         fitted_params = spec.parameters(all_vals)
         model = spec.build(all_vals)
@@ -385,7 +453,6 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             if why:
                 raise ModelMismatchError(f"dataset {d.name!r}: {why}")
     fit_val = {d.name: replays[d.name].fit_pct for d in val}
-    names = list(spec.free)
     pairs = []
     for i in range(p):
         for j in range(i + 1, p):
@@ -401,4 +468,5 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         n_residuals=n_res, nfev=state["evaluations"], n_simulations=sims,
         sim_seconds_per_run=sim_per, wall_s=time.perf_counter() - t_start,
         success=bool(sol.success), message=str(sol.message), method=method, dt_s=float(dt_s),
-        failures=failures, parallel=note)
+        failures=failures, parallel=note,
+        identifiability={k: v for k, v in final_ident.items() if k not in ("V", "S")})

@@ -76,3 +76,23 @@ def synthetic_dataset(params: HaselParameters, t_s, voltage_v, noise_m: float = 
     return Dataset(t_s=t, voltage_v=vm, tip_m=y, name=name, role=role,
                    meta={"source": "synthetic", "noise_m": noise_m, "tip_true_m": tip,
                          "truth": params.to_dict(), "dt_sim_s": dt_sim_s})
+
+
+#: The benchmark's truth: the default parameters times these factors (benchmarks/identify_speed.py).
+BENCHMARK_FACTORS = {"K_b": 1.12, "b": 0.9, "L": 1.15, "gamma1": 0.93, "gamma2": 1.08}
+
+
+def benchmark_record(duration_s: float = 60.0, rate_hz: float = 1000.0, n: int = 4, seed: int = 0,
+                     dt_sim_s: float = 0.01):
+    """``(truth, nominal, dataset)`` of benchmarks/identify_speed.py: 60 s at 1 kHz, 20 µm noise.
+
+    The truth is the default parameters times :data:`BENCHMARK_FACTORS`; the fit
+    starts from the defaults. One home for the record, so that the test bounding
+    the evaluation count (test_identification_speed.py) fits exactly what the
+    benchmark times.
+    """
+    P = HaselParameters.default(n)
+    truth = P.replace(**{k: float(P.values[k][0]) * f for k, f in BENCHMARK_FACTORS.items()})
+    t, v = excitation(duration_s, 1.0 / rate_hz, seed=seed)
+    data = synthetic_dataset(truth, t, v, noise_m=20e-6, seed=seed, dt_sim_s=dt_sim_s)
+    return truth, P, data
