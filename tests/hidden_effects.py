@@ -10,6 +10,22 @@ The integration is scipy's BDF, plateau by plateau, evaluated at the sample
 times (minus the latency for the latency effect, from the solver's dense
 output). Sensor noise and quantisation are added last.
 
+Effects outside the catalogue (:data:`OUT_OF_CATALOGUE`): a chain inertia (a
+mass at the tip whose gravity acts across the bending plane, the rig lying flat,
+so only its inertia shows), a hysteretic (Dahl) friction with presliding
+stiffness, a voltage-dependent permittivity (the electrostatic force grows like
+(1 + kappa (U / 10 kV)^2) U^2) and a sensor nonlinearity (a reading that grows
+quadratically with the tip, as when the spot moves along a curved tip). A
+diagnosis must give "unexplained" or no cause for those, never a catalogue name.
+
+Sensor effects (averaging, zero offset) act on the sampled reading, noise
+included, as a real sensor's do.
+
+The truth's base parameters are drawn away from the nominal table by
+:func:`draw_base` (each a factor in [1 - s, 1 + s]); for nulls also the
+parameters outside the identification's free set (the drift circuit's R and
+r_L, the links' mass, i.e. the inertia).
+
 Never imported by the hasel packages.
 """
 from __future__ import annotations
@@ -30,15 +46,44 @@ EFFECTS = {
     "amplifier_bandwidth": {"f_c_hz": (1.0, 5.0)},
     "slew_limit": {"slew_v_per_s": (4e3, 1.5e4)},
     "sensor_latency": {"delay_s": (0.02, 0.06)},
+    "sensor_averaging": {"window_s": (0.04, 0.2)},
+    "sensor_offset": {"offset_m": (1e-4, 5e-4)},
 }
+#: effects the catalogue lacks -> parameter ranges (drawn log-uniformly).
+OUT_OF_CATALOGUE = {
+    "chain_inertia": {"m_x": (0.02, 0.06)},
+    "dahl_friction": {"F_c": (8e-4, 2e-3), "sigma0": (0.05, 0.2)},
+    "permittivity": {"kappa": (0.15, 0.4)},
+    "sensor_nonlinearity": {"beta": (0.02, 0.05)},
+}
+ALL_EFFECTS = {**EFFECTS, **OUT_OF_CATALOGUE}
+#: the identification's free set, and what lies outside it that a null may vary too.
+BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
+OUTSIDE_FREE = ("R", "r_L", "m")
+
+
+def draw_base(rng, spread=0.2, names=BASE_FREE, P=None):
+    """The defaults (or P) with each of ``names`` scaled by a factor uniform in
+    [1 - spread, 1 + spread]. Returns (HaselParameters, {name: factor})."""
+    P = P or HaselParameters.default(n=4)
+    f = {k: float(rng.uniform(1 - spread, 1 + spread)) for k in names}
+    vals = {}
+    for k, v in f.items():
+        cur = np.asarray(P.values[k], float)
+        vals[k] = cur * v if cur.size > 1 else float(cur.ravel()[0]) * v
+    return P.replace(**vals), f
 
 
 def draw_effect(kind, rng):
-    """Parameters of one effect drawn log-uniformly in its realistic range."""
+    """Parameters of one effect drawn log-uniformly in its realistic range (an offset
+    also gets a random sign)."""
     if kind is None:
         return {}
-    return {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
-            for k, (lo, hi) in EFFECTS[kind].items()}
+    out = {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+           for k, (lo, hi) in ALL_EFFECTS[kind].items()}
+    if kind == "sensor_offset":
+        out["offset_m"] *= float(rng.choice([-1.0, 1.0]))
+    return out
 
 
 def excitation(rng, duration_s, dt_s=1e-3, v_max=10e3):
@@ -72,9 +117,11 @@ class TruthPlant:
         beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
         self.grav = P.g * P.link_length * (0.5 * m + beyond)
         self.M = P.m * P.link_length ** 2 / 3.0
-        if kind == "tip_load":
+        if kind in ("tip_load", "chain_inertia"):
             r = np.cumsum(P.link_length[::-1])[::-1]
-            self.M = self.M + self.e["m_L"] * r ** 2
+            mass = self.e["m_L"] if kind == "tip_load" else self.e["m_x"]
+            self.M = self.M + mass * r ** 2
+        if kind == "tip_load":
             self.grav_tip = P.g * self.e["m_L"] * P.link_length
         # blocks: theta, l_p, p, i_L (inductor current), w (effect state: z, xi or u_amp)
         self.nb = 5
@@ -117,6 +164,8 @@ class TruthPlant:
             gr = gr + self.grav_tip * np.sin(phi_abs)
         grav_grad = np.cumsum(gr[::-1])[::-1]
         e_half = 0.5 * V_C ** 2
+        if self.kind == "permittivity":   # field-dependent permittivity: force ~ eps(U) U^2
+            e_half = e_half * (1.0 + e["kappa"] * (U_act / 1e4) ** 2)
         dth_H = P.K_b * th + grav_grad - e_half * g.C_theta
         dlp_H = 0.5 * P.K * (lp - P.L_p) - e_half * g.C_lp
         omega = p / self.M
@@ -127,6 +176,9 @@ class TruthPlant:
         if self.kind == "friction":
             Fc, Fs, ws, wst = e["F_c"], 1.3 * e["F_c"], e["omega_s"], 0.05
             torque = torque - (Fc + (Fs - Fc) * np.exp(-(omega / wst) ** 2)) * np.tanh(omega / ws)
+        if self.kind == "dahl_friction":   # Dahl: presliding spring sigma0 z, saturating at F_c
+            torque = torque - e["sigma0"] * w
+            dw = omega * (1.0 - e["sigma0"] * w * np.sign(omega) / e["F_c"])
         di = (V_node - P.r_L * iL) / P.L
         return np.concatenate([omega, g.d * omega, torque, di, dw])
 
@@ -194,6 +246,15 @@ def generate(kind=None, effect=None, seed=0, duration_s=45.0, dt_s=1e-3, noise_m
                 trapped[sel] = (th.min(axis=1) < -1e-3) & (th.max(axis=1) > 1e-2)
             x = sol.y[:, -1]
     meas = tip + rng.normal(0.0, noise_m, ts.size)
+    if kind == "sensor_nonlinearity":
+        meas = meas + effect["beta"] * meas ** 2 / 0.03
+    if kind == "sensor_averaging":   # the sensor's moving average of its raw samples
+        n_avg = max(1, int(round(effect["window_s"] / dt_s)))
+        c = np.concatenate([np.zeros(n_avg), np.cumsum(np.concatenate([np.full(n_avg, meas[0]),
+                                                                        meas]))])
+        meas = (c[2 * n_avg:] - c[n_avg:-n_avg]) / n_avg
+    if kind == "sensor_offset":
+        meas = meas + effect["offset_m"]
     meas = np.round(meas / quant_m) * quant_m
     return {"t_s": ts, "voltage_v": u, "tip_m": meas, "tip_true_m": tip, "kind": kind,
             "effect": effect, "seed": seed, "trapped_fraction": float(trapped.mean())}

@@ -12,9 +12,18 @@ from hasel_model import HaselParameters
 
 from .catalogue import CATALOGUE
 from .data import Record
+from .experiments import EXPERIMENTS, experiment_for
 from .fit import BASE_FREE, fit, fit_candidate, prepare
-from .rank import rank
-from .residuals import diagnose_residual
+from .rank import BASE_COMPETITOR, rank, settle
+from .residuals import describe_structure, diagnose_residual
+
+#: base parameters outside the paper's free set that the base competitor refits (rank rule 6).
+CIRCUIT_FREE = ("R", "r_L")
+#: relative cost of a candidate's fit (measured on 60 s records, docs/diagnosis.md).
+COST_RANK = {"slew_limit": 9, "amplifier_bandwidth": 8, "retention": 7, "creep": 6, "friction": 5,
+             "tip_load": 5, "leakage": 4}
+#: at most this many plausible candidates lend their base parameters to a baseline refit.
+MAX_REFITS = 3
 
 
 def noise_rms(y):
@@ -56,8 +65,11 @@ def _fit_one(args):
 
 def run(record: Record, baseline_params: HaselParameters | None = None, validation=(),
         candidates=None, workers: int = 2, free=BASE_FREE, dt_fit_s: float = 0.02,
-        refit_baseline: bool = True, progress=None) -> dict:
-    """Diagnose one record. Returns a dict with the JSON summary and the fit objects."""
+        refit_baseline: bool = True, progress=None, fit_when_white: bool = False) -> dict:
+    """Diagnose one record. Returns a dict with the JSON summary and the fit objects.
+
+    When the baseline's residual is white no cause can be named (rank rule 1), so the
+    candidates are not fitted unless ``fit_when_white`` (the report says so)."""
     t_start = time.perf_counter()
     say = progress or (lambda msg: None)
     P0 = baseline_params or HaselParameters.default(n=4)
@@ -88,9 +100,15 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     u_val = np.append(u_val, u_val[-1])[: data.t_fit.size][data.val]
     diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                     base.y_sim[data.val], noise_rms_m=sigma)
-    say(f"fitting {len(names)} candidates on {workers} worker(s)")
     results, times = {}, {}
-    jobs = [(data, base, nme, free, P0) for nme in names]
+    skipped = bool(diag_before["whiteness"]["white"]) and not fit_when_white
+    if skipped:
+        say("the baseline's residual is white: no candidate can be named, none is fitted")
+    else:
+        say(f"fitting {len(names)} candidates on {workers} worker(s)")
+    # the dearest fits first, so that the two workers finish together
+    order = sorted(names, key=lambda nme: -COST_RANK.get(nme, 0))
+    jobs = [] if skipped else [(data, base, nme, free, P0) for nme in order]
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             for nme, res, dt in ex.map(_fit_one, jobs):
@@ -102,6 +120,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
             results[nme], times[nme] = res, dt
             say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
     white_before = diag_before["whiteness"]["white"]
+    first_base_pct = base.fit_validation_pct
     # the validation fit of a model whose only error is the sensor noise
     y_val = data.y_fit[data.val]
     spread = float(np.linalg.norm(y_val - y_val.mean()))
@@ -110,17 +129,18 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     # A candidate fitted from the nominal start may have found a better minimum of the
     # base parameters, not a better model: refit the baseline from each plausible
     # candidate's base parameters, and rank against the better baseline (not when the
-    # baseline is pinned: refit_baseline=False).
+    # baseline is pinned: refit_baseline=False). The gains are then the effects', not
+    # the first baseline's failure.
     refits, tried = [], set()
     for _ in range(2 if refit_baseline else 0):
-        # the two best plausible ones: the decision is about the best and its runner-up
-        todo = [nme for nme in decision["plausible"][:2] if nme not in tried]
+        todo = [nme for nme in decision["plausible"][:MAX_REFITS] if nme not in tried]
         improved = False
         for nme in todo:
             tried.add(nme)
             b2 = fit(data, P0, None, start={f: results[nme].params[f] for f in free},
                      free=free, max_nfev=20)
-            refits.append({"from": nme, "sse_est": b2.sse_est, "kept": b2.sse_est < base.sse_est})
+            refits.append({"from": nme, "sse_est": b2.sse_est, "kept": b2.sse_est < base.sse_est,
+                           "fit_validation_pct": b2.fit_validation_pct})
             if b2.sse_est < base.sse_est:
                 base, improved = b2, True
         if not improved:
@@ -130,16 +150,38 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
                                         base.y_sim[data.val], noise_rms_m=sigma)
         white_before = diag_before["whiteness"]["white"]
         decision = rank(base, results, white_before, noise_floor_pct=floor)
+    # rule 6: before naming, the base model with its fixed circuit parameters refitted
+    competitor = None
+    extra = tuple(f for f in CIRCUIT_FREE if f not in free)
+    if decision["cause"] and extra and refit_baseline:
+        say(f"refitting the base model with {', '.join(extra)} freed too (rule 6)")
+        best_base = {f: results[decision["cause"]].params[f] for f in free}
+        competitor = fit(data, P0, None, start=best_base, free=tuple(free) + extra, max_nfev=12)
+        decision = rank(base, results, white_before, noise_floor_pct=floor, competitor=competitor)
     best = decision["cause"] or (decision["ranking"][0] if decision["ranking"] else None)
     ext = results[best] if best else base
     diag_after = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                    ext.y_sim[data.val], noise_rms_m=sigma)
+    decision = settle(decision, diag_before, diag_after, describe_structure(diag_after))
     chosen = results[decision["cause"]] if decision["cause"] else base
+    experiment = None
+    if len(decision["ambiguous_with"]) >= 2:
+        a, b = decision["ambiguous_with"][:2]
+        nm = experiment_for(a, b)
+        experiment = {"separates": [a, b], "name": nm, "what": EXPERIMENTS[nm][0],
+                      "how": EXPERIMENTS[nm][1]}
+        decision["verdict"] += (f" To separate {a} from {b}, run: {EXPERIMENTS[nm][0]} "
+                                f"(signal file {nm}.csv in the report).")
     summary = {
         "cause": decision["cause"],
+        "status": decision["status"],
         "verdict": decision["verdict"],
         "plausible": decision["plausible"],
         "ranking": decision["ranking"],
+        "ambiguous_with": decision["ambiguous_with"],
+        "experiment": experiment,
+        "partial": decision.get("partial"),
+        "candidates_fitted": not skipped,
         "candidates": {nme: {"fit_validation_pct": r.fit_validation_pct,
                              "fit_estimation_pct": r.fit_estimation_pct, "aic": r.aic,
                              "bic": r.bic, "params": {k: float(v) for k, v in r.params.items()},
@@ -148,10 +190,21 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
                        for nme, r in results.items()},
         "baseline": {"params": {k: float(v) for k, v in base.params.items()},
                      "fit_estimation_pct": base.fit_estimation_pct, "aic": base.aic,
-                     "bic": base.bic},
+                     "bic": base.bic, "refitted": bool(refit_baseline),
+                     "start": "the --baseline file" if baseline_params is not None
+                     else "the paper's table"},
+        BASE_COMPETITOR: (None if competitor is None else
+                          {"params": {k: float(v) for k, v in competitor.params.items()},
+                           "fit_validation_pct": competitor.fit_validation_pct}),
+        "fit_first_baseline_pct": first_base_pct,
         "fit_baseline_pct": base.fit_validation_pct,
         "fit_extended_pct": chosen.fit_validation_pct,
         "gain_pct_points": chosen.fit_validation_pct - base.fit_validation_pct,
+        "best_candidate": best,
+        "best_candidate_gain_pct_points": (ext.fit_validation_pct - base.fit_validation_pct
+                                           if best else 0.0),
+        "structure_removed": decision.get("structure_removed"),
+        "misfit_remains": bool(decision.get("misfit_remains")),
         "residual_white_before": bool(white_before),
         "residual_white_after": bool(diag_after["whiteness"]["white"]
                                      if decision["cause"] else white_before),

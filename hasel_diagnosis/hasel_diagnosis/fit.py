@@ -73,6 +73,22 @@ def prepare(record: Record, validation_fraction: float = 1.0 / 3.0, dt_fit_s: fl
     return FitData(record, k * dt, k, u, t_fit, y_fit, ~val, val, record.t_s[: (M - 1) * k])
 
 
+#: an input stage's output within this fraction of the largest |U| of the command is set
+#: to the command (1 V at 10 kV: a tip change of < 10 um at full stroke).
+SNAP_FRACTION = 1e-4
+
+
+def snap_to_command(u_stage, u_cmd):
+    """The input stage's voltage, set equal to the (piecewise constant) command where it is
+    within SNAP_FRACTION of it. The simulator steps every interval whose input changes at
+    the native rate; a low-pass's output changes at every sample, forever, and made an
+    amplifier-bandwidth fit 20x dearer than the others. After the snap the input is
+    constant again once the filter has settled."""
+    u_stage = np.asarray(u_stage, float)
+    tol = SNAP_FRACTION * max(1.0, float(np.max(np.abs(u_cmd))))
+    return np.where(np.abs(u_stage - u_cmd) <= tol, u_cmd, u_stage)
+
+
 @dataclass
 class FitResult:
     """Outcome of one fit."""
@@ -120,6 +136,8 @@ class CandidateModel:
         self.inertial = bool(getattr(self.cls, "inertial", False))
         #: step times replayed by the full fast path (set by :meth:`freeze_steps`).
         self.steps = None
+        #: the plant's last run for an output-stage candidate (its base parameters, tip).
+        self._plant_key, self._plant_y = None, None
 
     def split(self, values):
         b = dict(zip(self.free_base, values[: len(self.free_base)], strict=False))
@@ -136,12 +154,18 @@ class CandidateModel:
         if kind in ("input", "output"):
             stage = self.cls(**{k.split(".", 1)[1]: v for k, v in e.items()})
         if kind == "input":
-            u = stage.apply(d.t_native, u)
-        sim = ReducedSimulator(P, e if kind == "ph" else None)
-        if self.inertial:
-            y, self._last_steps = sim.run_full(d.t_fit, d.t_native, u, steps=self.steps)
+            u = snap_to_command(stage.apply(d.t_native, u), u)
+        key = tuple(float(v) for v in b.values())
+        if kind == "output" and key == self._plant_key:
+            y = self._plant_y   # an output stage alone moved: the plant's run is the same
         else:
-            y = sim.run(d.dt_fit_s, u, d.k)
+            sim = ReducedSimulator(P, e if kind == "ph" else None)
+            if self.inertial:
+                y, self._last_steps = sim.run_full(d.t_fit, d.t_native, u, steps=self.steps)
+            else:
+                y = sim.run(d.dt_fit_s, u, d.k)
+            if kind == "output":
+                self._plant_key, self._plant_y = key, y
         if kind == "output":
             y = stage.apply(d.t_fit, y)
         return y
@@ -181,8 +205,21 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
     x_base = np.array([float(start.get(f, base.values[f][0])) for f in model.free_base])
     lo_b, hi_b = np.log(x_base / BASE_SPAN), np.log(x_base * BASE_SPAN)
     specs = model.cls.PARAMS if model.cls else ()
-    lo_e = np.log([s.fit_bounds[0] for s in specs]) if specs else np.zeros(0)
-    hi_e = np.log([s.fit_bounds[1] for s in specs]) if specs else np.zeros(0)
+    nb = len(model.free_base)
+    # fit coordinates: log(value), or value / scale for signed parameters (offsets)
+    signed = np.array([False] * nb + [bool(s.signed) for s in specs], bool)
+    unit = np.array([1.0] * nb + [float(s.scale) for s in specs])
+
+    def to_z(v):
+        v = np.asarray(v, float)
+        return np.where(signed, v / unit, np.log(np.where(signed, 1.0, v)))
+
+    def from_z(z):
+        z = np.asarray(z, float)
+        return np.where(signed, z * unit, np.exp(np.where(signed, 0.0, z)))
+
+    lo_e = to_z([1.0] * nb + [s.fit_bounds[0] for s in specs])[nb:]
+    hi_e = to_z([1.0] * nb + [s.fit_bounds[1] for s in specs])[nb:]
     lo, hi = np.concatenate([lo_b, lo_e]), np.concatenate([hi_b, hi_e])
     y = data.y_fit
     est = data.est
@@ -190,7 +227,7 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
 
     def resid(z):
         try:
-            ys = model.simulate(np.exp(z))
+            ys = model.simulate(from_z(z))
         except (ValueError, FloatingPointError, ZeroDivisionError):
             return np.full(int(est.sum()), 1e3)
         r = (ys[est] - y[est]) / scale
@@ -207,15 +244,15 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
     best = None
     nfev = 0
     for st in starts:
-        z0 = np.concatenate([np.log(x_base), np.log(np.asarray(st, float))])
+        z0 = to_z(np.concatenate([x_base, np.asarray(st, float)]))
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
-        model.freeze_steps(np.exp(z0))
+        model.freeze_steps(from_z(z0))
         sol = least_squares(resid, z0, bounds=(lo, hi), method="trf", x_scale=1.0,
                             diff_step=1e-4, xtol=1e-5, ftol=1e-5, max_nfev=max_nfev)
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol
-    values = np.exp(best.x)
+    values = from_z(best.x)
     model.freeze_steps(None)
     ys = model.simulate(values)
     b, e = model.split(values)
@@ -231,9 +268,9 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
                      success=bool(best.success), message=str(best.message))
 
 
-def _stage1_from(data, held, candidate, stage1_nfev):
-    """Steps 1-2 of :func:`fit_candidate` with the base parameters ``held``: the grid scan
-    and the fit of the candidate's own parameters. None if no grid point simulates."""
+def _grid_scan(data, held, candidate):
+    """Step 1 of :func:`fit_candidate` with the base parameters ``held``: the best point of
+    the catalogue's starting grid, as ({name: value}, sse_est), or None if none simulates."""
     y, est = data.y_fit, data.est
     model = CandidateModel(data, held, candidate, free=())
     specs = model.cls.PARAMS
@@ -248,9 +285,7 @@ def _stage1_from(data, held, candidate, stage1_nfev):
             best_pt, best_sse = pt, sse
     if best_pt is None:
         return None
-    grid = {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt, strict=False)}
-    return held, fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev,
-                     start_ext=grid)
+    return {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt, strict=False)}, best_sse
 
 
 def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_FREE,
@@ -260,9 +295,9 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
     base parameters held, a fit of the candidate's own parameters from the best grid
     point, then a joint polish of all free parameters together.
 
-    Steps 1-2 run with the base held at the fitted baseline and, when ``nominal`` is
-    given (the parameters the baseline fit itself started from), at those too; the
-    joint polish starts from the one with the lower estimation error. The second start
+    Step 1 runs with the base held at the fitted baseline and, when ``nominal`` is
+    given (the parameters the baseline fit itself started from), at those too; steps 2-3
+    continue from the start whose best grid point has the lower estimation error. The second start
     is needed because a baseline fitted to data with an unmodelled effect has bent its
     free parameters to absorb it (a leakage divider halves gamma1, friction cuts K_b by
     five): from there the true cause does not fit, since the base parameters must first
@@ -271,17 +306,16 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
     starts = [baseline.base]
     if nominal is not None:
         starts.append(nominal)
-    best, nfev = None, 0
-    for base in starts:
-        out = _stage1_from(data, base, candidate, stage1_nfev)
-        if out is None:
-            continue
-        nfev += out[1].nfev
-        if best is None or out[1].sse_est < best[1].sse_est:
-            best = out
-    if best is None:
+    # the grid scans choose the start: the candidate's own fit (step 2) runs from the
+    # better one only, half the cost of fitting from both (docs/diagnosis.md, "Where the
+    # time goes"); the hidden-effect tests and the benchmark check what it costs in recovery
+    scans = [(base, _grid_scan(data, base, candidate)) for base in starts]
+    scans = [(b, sc) for b, sc in scans if sc is not None]
+    if not scans:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
-    held, stage1 = best
+    held, (grid, _sse) = min(scans, key=lambda bs: bs[1][1])
+    stage1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=grid)
+    nfev = stage1.nfev
     ext = {k: v for k, v in stage1.params.items() if "." in k}
     res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev, start_ext=ext)
     res.nfev += nfev

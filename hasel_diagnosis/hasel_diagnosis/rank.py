@@ -25,7 +25,27 @@ Rules (all must hold to name a cause; thresholds and reasons):
 4. It is clearly ahead of the runner-up: the runner-up leaves at least
    ``MIN_SEPARATION`` = 1.25 times the residual power on validation. Otherwise
    two causes explain the data about equally well and naming one would be a
-   guess; both are reported as plausible.
+   guess; the verdict is "ambiguous between A and B", and the experiment that
+   would separate them is named (:mod:`hasel_diagnosis.experiments`).
+5. The candidate leaves no structure a person should worry about
+   (:func:`settle`, applied once the winner's residual is known): its
+   validation residual is white (Ljung-Box p >= 0.01, or its structured RMS is
+   below 0.1 % of the tip's range) *and* it removes at least
+   ``MIN_STRUCTURE_REMOVED`` = 50 % of the baseline's structured residual power
+   (the power above the sensor noise). Otherwise the best candidate explains
+   part of the misfit at most, and the verdict is "unexplained": no name, and a
+   description of what the leftover residual correlates with.
+6. It beats the base model with its fixed circuit parameters refitted too
+   (``R``, ``r_L``: outside the paper's free set, so a truth whose circuit
+   differs from the table leaves a slow misfit that a slow candidate such as
+   retention would otherwise take): that competitor must leave at least
+   ``MIN_SEPARATION`` times the candidate's residual power.
+
+Gains are measured against the best baseline found (the first fit, or a refit
+from a candidate's base parameters, :func:`hasel_diagnosis.diagnose.run`), so a
+candidate cannot "gain" by having found a better minimum of the base
+parameters: ``gain_pct_points`` is the effect's, not the first baseline's
+failure.
 """
 from __future__ import annotations
 
@@ -37,6 +57,9 @@ MIN_GAIN_FLOOR_PP = 0.1
 HEADROOM_SHARE = 0.5
 MAX_DELTA_AIC = -10.0
 MIN_SEPARATION = 1.25
+MIN_STRUCTURE_REMOVED = 0.5
+#: name of the base-family competitor (rule 6) in rankings; never a cause.
+BASE_COMPETITOR = "base+circuit"
 
 
 def min_gain_pp(fit_baseline_pct: float, noise_floor_pct: float | None) -> float:
@@ -49,7 +72,8 @@ def min_gain_pp(fit_baseline_pct: float, noise_floor_pct: float | None) -> float
     return max(MIN_GAIN_FLOOR_PP, min(MIN_GAIN_PP, HEADROOM_SHARE * headroom))
 
 
-def rank(baseline, candidates: dict, white_before: bool, noise_floor_pct: float | None = None):
+def rank(baseline, candidates: dict, white_before: bool, noise_floor_pct: float | None = None,
+         competitor=None):
     """Score and decide.
 
     Parameters
@@ -60,6 +84,8 @@ def rank(baseline, candidates: dict, white_before: bool, noise_floor_pct: float 
     noise_floor_pct : float, optional
         Validation fit (NRMSE, %) of a model whose only error is the sensor noise
         (see rule 2); without it the gain bar is MIN_GAIN_PP.
+    competitor : FitResult, optional
+        The base model with its fixed circuit parameters freed (rule 6).
 
     Returns
     -------
@@ -79,28 +105,76 @@ def rank(baseline, candidates: dict, white_before: bool, noise_floor_pct: float 
                if scores[k]["power_reduction"] >= MIN_POWER_REDUCTION
                and scores[k]["gain_pct_points"] >= gain_bar
                and scores[k]["delta_aic"] <= MAX_DELTA_AIC]
-    cause = None
+    cause, status, amb = None, None, []
     if white_before:
         verdict = ("The baseline's validation residual is white: no significant unmodelled "
                    "effect was found.")
-        passing = []
+        passing, status = [], "white"
     elif not passing:
-        verdict = ("The baseline's residual is structured, but no candidate of the catalogue "
-                   "explains it (none passes the thresholds).")
+        verdict = ("Unexplained: the baseline's residual is structured, but no candidate of the "
+                   "catalogue explains it (none passes the thresholds).")
+        status = "no_candidate"
     else:
         best = passing[0]
         others = [k for k in order if k != best]
         sep = (scores[others[0]]["sse_val"] / scores[best]["sse_val"]
                if others and scores[best]["sse_val"] > 0 else float("inf"))
         scores[best]["separation"] = sep
-        if sep >= MIN_SEPARATION:
-            cause = best
+        comp_ratio = (competitor.sse_val / scores[best]["sse_val"]
+                      if competitor is not None and scores[best]["sse_val"] > 0 else float("inf"))
+        scores[best]["separation_from_base_circuit"] = comp_ratio
+        if sep < MIN_SEPARATION:
+            close = [k for k in others if scores[k]["sse_val"] < MIN_SEPARATION * scores[best]["sse_val"]]
+            amb = [best, *close]
+            status = "ambiguous"
+            verdict = (f"Ambiguous between {' and '.join(amb)}: they explain the residual about "
+                       f"equally well (power ratio {sep:.2f} < {MIN_SEPARATION}); no cause is named.")
+        elif comp_ratio < MIN_SEPARATION:
+            status = "base_parameters"
+            verdict = (f"Not a new effect: {best} fits about as well as the base model with its "
+                       f"fixed circuit parameters (R, r_L) refitted (power ratio {comp_ratio:.2f} < "
+                       f"{MIN_SEPARATION}); the record differs from the parameter table, and no "
+                       "cause is named.")
+        else:
+            cause, status = best, "named"
             verdict = (f"Cause: {best} (removes {100 * scores[best]['power_reduction']:.0f} % of "
                        f"the residual power, +{scores[best]['gain_pct_points']:.2f} pp validation "
-                       f"fit, dAIC {scores[best]['delta_aic']:.0f}; runner-up {others[0]} leaves "
-                       f"{sep:.2f}x its residual power).")
-        else:
-            verdict = (f"Ambiguous: {best} and {others[0]} explain the residual about equally "
-                       f"well (power ratio {sep:.2f} < {MIN_SEPARATION}); no cause is named.")
+                       f"fit, dAIC {scores[best]['delta_aic']:.0f}; runner-up {others[0] if others else '-'} "
+                       f"leaves {sep:.2f}x its residual power).")
     return {"cause": cause, "verdict": verdict, "ranking": order, "scores": scores,
-            "plausible": passing, "min_gain_pp": gain_bar}
+            "plausible": passing, "min_gain_pp": gain_bar, "status": status,
+            "ambiguous_with": amb}
+
+
+def structured_power(d: dict) -> float:
+    """Residual power above the sensor noise (m^2) of a :func:`diagnose_residual` result."""
+    return float(d["structured_rms_m"]) ** 2
+
+
+def settle(decision: dict, diag_before: dict, diag_after: dict, leftover: str) -> dict:
+    """Rule 5: keep a named cause only if it leaves a white residual and removes at least
+    MIN_STRUCTURE_REMOVED of the baseline's structured power; otherwise "unexplained".
+    ``diag_after`` is the diagnostics of the best candidate's residual (named or not), and
+    ``leftover`` a sentence on what that residual correlates with. Returns the decision
+    updated (``structure_removed``, ``misfit_remains``)."""
+    out = dict(decision)
+    sb, sa = structured_power(diag_before), structured_power(diag_after)
+    removed = 1.0 - sa / sb if sb > 0 else 0.0
+    white_after = bool(diag_after["whiteness"]["white"])
+    out["structure_removed"] = removed
+    out["misfit_remains"] = not white_after
+    if out["status"] == "white":
+        out["misfit_remains"] = False
+        return out
+    if out["cause"] is not None and (not white_after or removed < MIN_STRUCTURE_REMOVED):
+        best = out["cause"]
+        why = ("its residual is still structured" if not white_after else
+               f"it removes only {100 * removed:.0f} % of the structured residual power "
+               f"(< {100 * MIN_STRUCTURE_REMOVED:.0f} %)")
+        out["verdict"] = (f"Unexplained: the best candidate, {best}, improves the fit "
+                          f"(+{out['scores'][best]['gain_pct_points']:.2f} pp) but {why}; it is "
+                          f"not named. Leftover residual: {leftover}.")
+        out["cause"], out["status"], out["partial"] = None, "unexplained", best
+    elif out["cause"] is None and out["status"] in ("no_candidate",):
+        out["verdict"] += f" Residual: {leftover}."
+    return out

@@ -43,21 +43,55 @@ def xcorr_max(r, f, max_lag):
     return vals[k], k
 
 
-def input_features(t_s, u):
-    """Signals derived from the input: U, |U|, U^2, sign(U), dU/dt and input history."""
+#: a plateau lasts while the input stays within this fraction of its largest |U| of the
+#: plateau's first value: measured voltages (an amplifier's monitor) are noisy, and an
+#: exact-equality test finds no plateau in them.
+PLATEAU_TOL = 0.02
+
+
+def change_points(u, tol_fraction=PLATEAU_TOL):
+    """Indices where a new constant-input stretch starts (0 included)."""
+    u = np.asarray(u, float)
+    tol = tol_fraction * max(1.0, float(np.max(np.abs(u)))) if u.size else 0.0
+    starts, ref = [0], u[0] if u.size else 0.0
+    for k in range(1, u.size):
+        if abs(u[k] - ref) > tol:
+            starts.append(k)
+            ref = u[k]
+    return np.asarray(starts, int)
+
+
+def time_in_plateau(u, dt_s):
+    """Time since the input last changed (beyond PLATEAU_TOL), s (0 at each change)."""
+    u = np.asarray(u, float)
+    idx = np.arange(u.size)
+    mark = np.zeros(u.size, int)
+    mark[change_points(u)] = change_points(u)
+    return (idx - np.maximum.accumulate(mark)) * dt_s
+
+
+def input_features(t_s, u, y_model=None):
+    """Signals derived from the input: U, |U|, U^2, sign(U), dU/dt, input history, time in
+    plateau (signed by the polarity too) and, given ``y_model``, the model's tip level."""
     dt = float(np.mean(np.diff(t_s)))
     out = {"U": u, "|U|": np.abs(u), "U^2": u ** 2, "sign(U)": np.sign(u),
            "dU/dt": np.gradient(u, dt)}
     for tau in (1.0, 5.0):  # exponentially weighted history of |U|
         a = np.exp(-dt / tau)
         out[f"hist|U|_{tau:g}s"] = signal.lfilter([1 - a], [1, -a], np.abs(u))
+    tp = time_in_plateau(u, dt)
+    out["t_in_plateau"] = tp
+    out["sign(U) t_in_plateau"] = np.sign(u) * tp
+    if y_model is not None:
+        y = np.asarray(y_model, float)
+        out["tip"] = y
+        out["tip^2"] = (y - y.mean()) ** 2
     return out
 
 
 def plateaus(u, dt_s, min_s=1.0, skip_s=0.3):
     """(start, end) index pairs of constant-input stretches, the first skip_s left out."""
-    change = np.flatnonzero(np.abs(np.diff(u)) > 1e-6 * max(1.0, np.max(np.abs(u)))) + 1
-    edges = np.concatenate([[0], change, [u.size]])
+    edges = np.concatenate([change_points(u), [u.size]])
     skip = int(round(skip_s / dt_s))
     out = []
     for a, b in zip(edges[:-1], edges[1:], strict=False):
@@ -97,8 +131,10 @@ def diagnose_residual(t_s, u, y_meas, y_sim, noise_rms_m=None, max_lag_s=1.0):
     rms = float(np.std(r))
     rng_tip = float(np.ptp(y_meas))
     structured = rms if noise_rms_m is None else float(np.sqrt(max(rms ** 2 - noise_rms_m ** 2, 0.0)))
-    white = bool(p >= WHITE_P or structured < PRACTICAL_RMS_FRACTION * rng_tip)
-    feats = input_features(t_s, u)
+    stat_white = bool(p >= WHITE_P)
+    practical_white = bool(structured < PRACTICAL_RMS_FRACTION * rng_tip)
+    white = stat_white or practical_white
+    feats = input_features(t_s, u, y_sim)
     xc = {}
     for k, f in feats.items():
         v, lag = xcorr_max(r, f, L)
@@ -138,7 +174,9 @@ def diagnose_residual(t_s, u, y_meas, y_sim, noise_rms_m=None, max_lag_s=1.0):
         "noise_rms_m": noise_rms_m,
         "whiteness": {"ljung_box_q": q, "ljung_box_p": p, "lags": min(20, L), "band": band,
                       "acf_outside_band_fraction": float(np.mean(np.abs(rho[1:]) > band)),
-                      "white": white},
+                      "white": white, "statistically_white": stat_white,
+                      "practically_white": practical_white, "p_threshold": WHITE_P,
+                      "practical_rms_threshold_m": PRACTICAL_RMS_FRACTION * rng_tip},
         "cross_correlation": xc, "by_polarity": split, "by_amplitude": amp,
         "spectrum": {"peak_hz": float(f[kpk]), "residual_power_below_1hz_fraction":
                      float(pr[f < 1.0].sum() / pr.sum()), "max_coherence_with_U": float(coh.max()),
@@ -154,17 +192,46 @@ def public(d: dict) -> dict:
     return {k: v for k, v in d.items() if not k.startswith("_")}
 
 
+def whiteness_sentence(d: dict) -> str:
+    """What was tested and what came out: the statistical test and the practical threshold,
+    with their numbers."""
+    w = d["whiteness"]
+    stat = (f"Ljung-Box test over {w['lags']} lags: Q = {w['ljung_box_q']:.3g}, p = "
+            f"{w['ljung_box_p']:.2g} ({'>=' if w['statistically_white'] else '<'} "
+            f"{w['p_threshold']:g}: statistically "
+            f"{'white' if w['statistically_white'] else 'not white'})")
+    prac = (f"structured RMS {d['structured_rms_m'] * 1e6:.1f} µm above the sensor noise, "
+            f"against a practical threshold of {w['practical_rms_threshold_m'] * 1e6:.1f} µm "
+            f"(0.1 % of the {d['tip_range_m'] * 1e3:.1f} mm tip range; below it the fit changes by "
+            f"< 0.1 pp): {'below' if w['practically_white'] else 'above'}")
+    if w["statistically_white"]:
+        verdict = "white (statistical test passed)"
+    elif w["practically_white"]:
+        verdict = ("white for practical purposes only: the test finds structure, but it is "
+                   "below the practical threshold")
+    else:
+        verdict = "not white (both the test and the practical threshold)"
+    return f"{verdict}; {stat}; {prac}"
+
+
 def describe_structure(d: dict) -> str:
-    """One sentence on what a structured residual correlates with."""
+    """One sentence on what a structured residual correlates with: input level, its
+    derivative and history, time in plateau, polarity, the tip level, plateau drift, lag."""
     xc = sorted(d["cross_correlation"].items(), key=lambda kv: -kv[1]["max_abs_corr"])
     top = [f"{k} (|r| = {v['max_abs_corr']:.2f} at lag {v['lag_s']:.2f} s)" for k, v in xc[:3]
            if v["significant"]]
     tr = d["plateau_trend"]
-    parts = [f"residual RMS {d['rms_m'] * 1e6:.1f} um (structured {d['structured_rms_m'] * 1e6:.1f} um)"]
+    parts = [f"residual RMS {d['rms_m'] * 1e6:.1f} µm (structured {d['structured_rms_m'] * 1e6:.1f} µm)"]
     if top:
         parts.append("correlates most with " + ", ".join(top))
+    pol = d["by_polarity"]
+    if pol["U>0"]["n"] and pol["U<0"]["n"]:
+        mp, mn = pol["U>0"]["mean_m"], pol["U<0"]["mean_m"]
+        if abs(mp - mn) > 2 * (d["noise_rms_m"] or 0) and abs(mp - mn) > 0.2 * d["rms_m"]:
+            parts.append(f"differs by polarity (mean {mp * 1e6:.1f} µm at U > 0, "
+                         f"{mn * 1e6:.1f} µm at U < 0)")
     if tr["n_plateaus"] > 2 and abs(tr["t_stat"]) > 3:
-        parts.append(f"drifts during plateaus ({tr['mean_slope_m_per_s'] * 1e6:.1f} um/s, "
+        parts.append(f"drifts during plateaus ({tr['mean_slope_m_per_s'] * 1e6:.1f} µm/s, "
                      f"t = {tr['t_stat']:.1f})")
     if abs(d["lag_s"]) >= d["dt_s"]:
         parts.append(f"measured tip lags the model by {d['lag_s'] * 1e3:.1f} ms")
@@ -172,7 +239,8 @@ def describe_structure(d: dict) -> str:
 
 
 def plot_diagnostics(d: dict, t_s, u, path, title="residual"):
-    """One PNG with the residual, its ACF with band, PSD vs input's, and xcorr bars."""
+    """One PNG with the residual, its ACF with band, PSD vs input's, xcorr bars, the
+    residual by polarity and the plateau trends; a panel without data says why."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -180,14 +248,17 @@ def plot_diagnostics(d: dict, t_s, u, path, title="residual"):
     A = d["_arrays"]
     fig, ax = plt.subplots(2, 3, figsize=(13, 6.5))
     ax[0, 0].plot(t_s, A["r"] * 1e6, lw=0.6)
-    ax[0, 0].set(title=f"{title}: residual", xlabel="t [s]", ylabel="um")
+    ax[0, 0].set(title=f"{title}: residual", xlabel="t [s]", ylabel="residual [µm]")
     lags = np.arange(A["acf"].size) * d["dt_s"]
     ax[0, 1].plot(lags, A["acf"])
     ax[0, 1].axhspan(-d["whiteness"]["band"], d["whiteness"]["band"], color="0.85")
-    ax[0, 1].set(title=f"ACF (Ljung-Box p = {d['whiteness']['ljung_box_p']:.2g})", xlabel="lag [s]")
+    w = d["whiteness"]
+    ax[0, 1].set(title=f"ACF (Ljung-Box p = {w['ljung_box_p']:.2g}; "
+                 f"{'white' if w['statistically_white'] else 'not white'} at {w['p_threshold']:g})",
+                 xlabel="lag [s]")
     ax[0, 2].semilogy(A["f"], A["psd_r"] / A["psd_r"].max(), label="residual")
     ax[0, 2].semilogy(A["f"], A["psd_u"] / max(A["psd_u"].max(), 1e-300), label="input U")
-    ax[0, 2].set(title="spectra (normalised)", xlabel="Hz")
+    ax[0, 2].set(title="spectra (normalised)", xlabel="f [Hz]")
     ax[0, 2].legend()
     xc = d["cross_correlation"]
     ax[1, 0].bar(range(len(xc)), [v["max_abs_corr"] for v in xc.values()])
@@ -195,14 +266,24 @@ def plot_diagnostics(d: dict, t_s, u, path, title="residual"):
     ax[1, 0].set_xticks(range(len(xc)), list(xc), rotation=40, fontsize=7)
     ax[1, 0].set(title="max |xcorr| with input features")
     pol = d["by_polarity"]
-    ax[1, 1].bar(list(pol), [(v["mean_m"] or 0) * 1e6 for v in pol.values()],
+    labels = [f"{k}\n(n = {v['n']})" for k, v in pol.items()]
+    ax[1, 1].bar(labels, [(v["mean_m"] or 0) * 1e6 for v in pol.values()],
                  yerr=[(v["rms_m"] or 0) * 1e6 for v in pol.values()])
-    ax[1, 1].set(title="residual by polarity (mean +- RMS)", ylabel="um")
+    missing = [k for k, v in pol.items() if v["n"] == 0]
+    if missing:
+        ax[1, 1].text(0.5, 0.9, f"no validation samples at {', '.join(missing)}",
+                      transform=ax[1, 1].transAxes, ha="center", fontsize=8)
+    ax[1, 1].set(title="residual by polarity (mean +- RMS)", ylabel="residual [µm]")
     tr = d["plateau_trend"]["by_plateau"]
     if tr:
-        ax[1, 2].scatter([p["abs_U_v"] * p["sign_U"] for p in tr], [p["slope_m_per_s"] * 1e6 for p in tr])
+        ax[1, 2].scatter([p["abs_U_v"] * p["sign_U"] / 1e3 for p in tr],
+                         [p["slope_m_per_s"] * 1e6 for p in tr])
+    else:
+        ax[1, 2].text(0.5, 0.5, "no plateau of >= 1 s with >= 10 samples\nafter its first 0.3 s "
+                      "in the validation part", transform=ax[1, 2].transAxes, ha="center",
+                      va="center", fontsize=8)
     ax[1, 2].axhline(0, color="k", lw=0.5)
-    ax[1, 2].set(title="plateau trend vs U", xlabel="U [V]", ylabel="um/s")
+    ax[1, 2].set(title="plateau trend vs U", xlabel="U [kV]", ylabel="residual slope [µm/s]")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

@@ -2,8 +2,10 @@
 
 PH model elements (subclasses of :class:`hasel_model.extensions.ModelElement`):
 ``retention``, ``leakage``, ``creep``, ``friction``, ``tip_load``.
-Signal-chain stages (pure functions of sample sequences, outside the PH core):
-``amplifier_bandwidth``, ``slew_limit`` (input), ``sensor_latency`` (output).
+Signal-chain stages (pure functions of sample sequences, outside the PH core), the
+rig's input and measurement chain: ``amplifier_bandwidth``, ``slew_limit`` (input,
+the amplifier), ``sensor_latency``, ``sensor_averaging``, ``sensor_offset``,
+``sensor_gain`` (output, the laser sensor and its DAQ channel).
 
 >>> from hasel_diagnosis.catalogue import CATALOGUE, build_extensions
 >>> elems = build_extensions(["retention"], {"retention": {"C_r": 2e-10}})
@@ -16,7 +18,9 @@ from .creep import ViscoelasticCreep
 from .friction import Friction
 from .leakage import Leakage
 from .retention import ChargeRetention
+from .sensor_averaging import SensorAveraging
 from .sensor_latency import SensorLatency
+from .sensor_offset_gain import SensorGain, SensorOffset
 from .signal_chain import SignalStage
 from .slew_limit import SlewLimit
 from .spec import ParamSpec
@@ -24,7 +28,8 @@ from .tip_load import TipLoad
 
 #: name -> class, every candidate of the catalogue.
 CATALOGUE = {c.name: c for c in (ChargeRetention, Leakage, ViscoelasticCreep, Friction, TipLoad,
-                                 AmplifierBandwidth, SlewLimit, SensorLatency)}
+                                 AmplifierBandwidth, SlewLimit, SensorLatency, SensorAveraging,
+                                 SensorOffset, SensorGain)}
 #: the PH elements only (what HaselModel(extensions=...) accepts).
 PH_ELEMENTS = {k: c for k, c in CATALOGUE.items() if c.kind == "ph"}
 #: the signal-chain stages only.
@@ -88,4 +93,4 @@ def build_stages(names, params=None):
 __all__ = ["CATALOGUE", "PH_ELEMENTS", "SIGNAL_STAGES", "lookup", "build_extensions",
            "build_stages", "ParamSpec", "SignalStage", "ChargeRetention", "Leakage",
            "ViscoelasticCreep", "Friction", "TipLoad", "AmplifierBandwidth", "SlewLimit",
-           "SensorLatency"]
+           "SensorLatency", "SensorAveraging", "SensorOffset", "SensorGain"]

@@ -31,6 +31,11 @@ class ParamSpec:
         Range drawn by the hidden-effect tests and benchmark.
     doc : str
         One line of meaning.
+    signed : bool
+        The parameter may be negative or zero (an offset): the fit works on
+        value / ``scale`` instead of log(value), ``fit_bounds`` may be signed.
+    scale : float
+        Typical size of a signed parameter (its fit coordinate's unit).
     """
 
     name: str
@@ -40,6 +45,8 @@ class ParamSpec:
     initial: tuple
     realistic: tuple
     doc: str
+    signed: bool = False
+    scale: float = 1.0
 
 
 def check_params(cand_name: str, specs, params: dict) -> dict:
@@ -54,7 +61,7 @@ def check_params(cand_name: str, specs, params: dict) -> dict:
         v = float(params.get(s.name, s.default))
         if not (v == v) or v in (float("inf"), float("-inf")):
             raise ValueError(f"{cand_name}.{s.name} must be finite, got {v}")
-        if v <= 0.0:
+        if v <= 0.0 and not s.signed:
             raise ValueError(f"{cand_name}.{s.name} = {v} {s.unit} must be > 0")
         out[s.name] = v
     return out
