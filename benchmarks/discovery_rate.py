@@ -1,22 +1,29 @@
-"""Discovery rate of hasel-diagnose over hidden-effect draws (issue 9).
+"""Discovery rate of hasel-diagnose over hidden-effect draws (issues 9 and 15).
 
-For every effect kind of the test-only truth generator (tests/hidden_effects.py)
-and for null records (no effect), draws magnitudes and seeds at random, runs
-the whole diagnosis on the data alone, and counts: named correctly, named
-wrongly, missed (no cause named) and false discoveries (a cause named on a
-null). A draw whose truth fell into the base model's straight-configuration
-trap (a joint held bent backwards under voltage, docs/model.md; seen with
-tip loads) is marked "trapped" and still counted by its outcome; the rate
-without those draws is printed too. Also times a full diagnosis of 60 s at 1 kHz (target <= 60 s) against
-the baseline fit alone measured in the same run.
+For every effect kind of the test-only truth generator (tests/hidden_effects.py),
+for effects the catalogue lacks (hidden_effects.OUT_OF_CATALOGUE) and for null
+records (no effect), draws magnitudes, seeds and the truth's base parameters at
+random, runs the whole diagnosis on the data alone, and counts:
 
-    .venv/bin/python benchmarks/discovery_rate.py [--draws 2] [--nulls 4] [--duration 45]
-                                                  [--base-spread 0.15]
+- in-catalogue kinds: named (the right name), missed (no name; "ambiguous
+  between A and B" with the truth among them is listed as such and counted as
+  missed), wrong (another catalogue name);
+- out-of-catalogue kinds: correct only when no catalogue name is given
+  ("unexplained" or no cause), wrong otherwise;
+- nulls: a false discovery when any name is given. The nulls' base spread also
+  covers parameters outside the identification's free set (R, r_L, the links'
+  mass), and every other null goes through the main job's chain instead
+  (hasel-identify's fit, then the diagnosis from that baseline).
 
-``--base-spread s`` also draws the truth's base parameters (K_b, b, L, gamma1,
-gamma2) per record, each a factor uniform in [1 - s, 1 + s] of the defaults, so
-that the truth's actuator is not the diagnosis's nominal start (default 0: the
-defaults, as the hidden-effect tests use).
+A draw whose truth fell into the base model's straight-configuration trap
+(docs/model.md) is marked "trapped" and counted by its outcome.
+
+Also times a full diagnosis of a 60 s record at 1 kHz with an effect (target
+<= 60 s on 2 cores) against the baseline fit alone, measured in the same run.
+Timings on a loaded machine are indicative only.
+
+    .venv/bin/python benchmarks/discovery_rate.py [--draws-per-kind 3] [--nulls 6]
+        [--duration 45] [--base-spread 0.2] [--kinds ...] [--out-of-catalogue ...]
 
 Ends with ``recovery_rate: X`` and ``false_discovery_rate: Y``.
 """
@@ -24,89 +31,128 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from hidden_effects import EFFECTS, generate
+from hidden_effects import BASE_FREE, EFFECTS, OUT_OF_CATALOGUE, OUTSIDE_FREE, draw_base, generate
 
 from hasel_diagnosis.data import Record
-from hasel_model import HaselParameters
+from hasel_diagnosis.diagnose import run
 
-BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
-P0 = HaselParameters.default(n=4)
-from hasel_diagnosis.diagnose import run  # noqa: E402
+
+def _identify_then_diagnose(rec):
+    """The main job's chain: hasel-identify's fit of the record, then the diagnosis from
+    that baseline (refitted, as hasel-diagnose --baseline does)."""
+    import subprocess
+
+    from hasel_model import HaselParameters
+
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        csv, yml = Path(tmp) / "rec.csv", Path(tmp) / "fit.yaml"
+        rec.save_csv(csv)
+        proc = subprocess.run([str(root / ".venv/bin/hasel-identify"), str(csv), "--out", str(yml),
+                               "--quiet"], capture_output=True, text=True)
+        if proc.returncode != 0:
+            return None, f"hasel-identify failed: {proc.stderr.strip()[-200:]}"
+        return run(rec, HaselParameters.load_yaml(yml), workers=2)["summary"], "identify+diagnose"
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--draws", type=int, default=2, help="draws per effect kind")
-    ap.add_argument("--nulls", type=int, default=4, help="null records")
+    ap.add_argument("--draws-per-kind", "--draws", type=int, default=3, dest="draws",
+                    help="draws per effect kind (default 3)")
+    ap.add_argument("--nulls", type=int, default=6, help="null records (default 6)")
     ap.add_argument("--duration", type=float, default=45.0)
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--kinds", nargs="*", default=list(EFFECTS))
-    ap.add_argument("--base-spread", type=float, default=0.0,
-                    help="relative spread of the truth's base parameters (default 0)")
+    ap.add_argument("--out-of-catalogue", nargs="*", default=list(OUT_OF_CATALOGUE),
+                    help="effects the catalogue lacks (one draw each per --draws-per-kind)")
+    ap.add_argument("--base-spread", type=float, default=0.2,
+                    help="relative spread of the truth's base parameters (default 0.2)")
+    ap.add_argument("--no-timing", action="store_true", help="skip the 60 s timing run")
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
-    # -- performance: 60 s at 1 kHz
-    d = generate(None, seed=int(rng.integers(1 << 30)), duration_s=60.0)
-    rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], "perf")
-    t0 = time.perf_counter()
-    out = run(rec, workers=2)
-    t_full = time.perf_counter() - t0
-    tm = out["summary"]["timing_s"]
-    print(f"full diagnosis of 60 s at 1 kHz: {t_full:.1f} s (target <= 60 s); baseline fit "
-          f"{tm['baseline']:.1f} s; candidate fits {tm['candidates_sum']:.1f} s of CPU on 2 "
-          f"workers; ratio full/baseline {t_full / tm['baseline']:.2f}")
+    if not a.no_timing:
+        P, _ = draw_base(rng, a.base_spread)
+        d = generate("retention", seed=int(rng.integers(1 << 30)), duration_s=60.0, P=P)
+        rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], "perf")
+        t0 = time.perf_counter()
+        out = run(rec, workers=2)
+        t_full = time.perf_counter() - t0
+        tm = out["summary"]["timing_s"]
+        print(f"full diagnosis of 60 s at 1 kHz (retention record): {t_full:.1f} s (target <= 60 s; "
+              f"indicative on a loaded machine); baseline fit {tm['baseline']:.1f} s; candidate fits "
+              f"{tm['candidates_sum']:.1f} s of CPU on 2 workers; ratio full/baseline "
+              f"{t_full / tm['baseline']:.2f}; outcome {out['summary']['cause']}", flush=True)
     counts = {"correct": 0, "wrong": 0, "missed": 0, "false": 0, "nulls": 0, "effects": 0,
-              "trapped": 0, "trapped_correct": 0}
+              "ooc": 0, "ooc_correct": 0, "trapped": 0}
     per_kind = {}
-    cases = [(k, i) for k in a.kinds for i in range(a.draws)] + [(None, i) for i in range(a.nulls)]
+    cases = ([(k, i) for k in a.kinds for i in range(a.draws)]
+             + [(k, i) for k in a.out_of_catalogue for i in range(a.draws)]
+             + [(None, i) for i in range(a.nulls)])
     for kind, i in cases:
         seed = int(rng.integers(1 << 30))
-        P, base_note = None, ""
-        if a.base_spread > 0:
-            f = {k: float(rng.uniform(1 - a.base_spread, 1 + a.base_spread)) for k in BASE_FREE}
-            P = P0.replace(**{k: float(P0.values[k][0]) * v for k, v in f.items()})
-            base_note = " base x" + "/".join(f"{v:.2f}" for v in f.values())
+        names = BASE_FREE + (OUTSIDE_FREE if kind is None else ())
+        P, f = draw_base(rng, a.base_spread, names)
+        base_note = " base x" + "/".join(f"{k}{v:.2f}" for k, v in f.items())
         d = generate(kind, seed=seed, duration_s=a.duration, P=P)
         rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
         t0 = time.perf_counter()
-        s = run(rec, workers=2)["summary"]
+        path = "diagnose"
+        if kind is None and i % 2 == 1:
+            s, path = _identify_then_diagnose(rec)
+            if s is None:
+                print(f"null seed {seed}: {path}")
+                continue
+        else:
+            s = run(rec, workers=2)["summary"]
         dt = time.perf_counter() - t0
         cause = s["cause"]
         if kind is None:
             counts["nulls"] += 1
             outcome = "false" if cause else "ok"
             counts["false"] += cause is not None
+        elif kind in OUT_OF_CATALOGUE:
+            counts["ooc"] += 1
+            outcome = "correct" if cause is None else "wrong"
+            counts["ooc_correct"] += cause is None
+            per_kind.setdefault(kind, []).append(outcome)
         else:
             counts["effects"] += 1
             outcome = "correct" if cause == kind else ("missed" if cause is None else "wrong")
             counts[outcome] += 1
             per_kind.setdefault(kind, []).append(outcome)
-            if d["trapped_fraction"] > 0:
-                counts["trapped"] += 1
-                counts["trapped_correct"] += outcome == "correct"
+        trapped = d["trapped_fraction"] > 0
+        counts["trapped"] += trapped
         eff = ", ".join(f"{k}={v:.3g}" for k, v in d["effect"].items())
-        if d["trapped_fraction"] > 0:
+        if trapped:
             eff += f"; truth trapped {100 * d['trapped_fraction']:.0f} % of the time"
-        print(f"{str(kind):20s} seed {seed:10d} [{eff}]{base_note} -> {str(cause):20s} {outcome:8s} "
-              f"gain {s['gain_pct_points']:6.2f} pp  white {s['residual_white_before']!s:5s}"
-              f"->{s['residual_white_after']!s:5s} ({dt:.0f} s)", flush=True)
-    if a.base_spread > 0:
-        print(f"truth base parameters drawn within +-{100 * a.base_spread:.0f} % of the defaults")
-    print("per kind:", {k: f"{v.count('correct')}/{len(v)}" for k, v in per_kind.items()})
-    print(f"named correctly {counts['correct']}, named wrongly {counts['wrong']}, missed "
-          f"{counts['missed']} (of {counts['effects']} effects); false discoveries "
-          f"{counts['false']} (of {counts['nulls']} nulls)")
-    n_free = counts["effects"] - counts["trapped"]
-    print(f"draws whose truth fell into the base model's trap: {counts['trapped']} (named "
-          f"correctly {counts['trapped_correct']}); recovery without them: "
-          f"{(counts['correct'] - counts['trapped_correct']) / max(n_free, 1):.3f} of {n_free}")
-    print(f"recovery_rate: {counts['correct'] / max(counts['effects'], 1):.3f}")
+        amb = (f" ambiguous {'/'.join(s['ambiguous_with'])}" if s.get("ambiguous_with") else "")
+        print(f"{str(kind):20s} seed {seed:10d} [{eff}]{base_note} ({path}) -> {str(cause):20s} "
+              f"{outcome:8s} {s['status']}{amb} gain {s['gain_pct_points']:6.2f} pp (best "
+              f"{s['best_candidate']} {s['best_candidate_gain_pct_points']:+.2f}) white "
+              f"{s['residual_white_before']!s:5s}->{s['residual_white_after']!s:5s} ({dt:.0f} s)",
+              flush=True)
+    print(f"truth base parameters drawn within +-{100 * a.base_spread:.0f} % of the defaults "
+          f"({', '.join(BASE_FREE)}; nulls also {', '.join(OUTSIDE_FREE)})")
+    print("per kind (named/missed/wrong; out of catalogue: no name/named):")
+    for k, v in per_kind.items():
+        if k in OUT_OF_CATALOGUE:
+            print(f"  {k:20s} no name {v.count('correct')}  named {v.count('wrong')}  (of {len(v)})")
+        else:
+            print(f"  {k:20s} named {v.count('correct')}  missed {v.count('missed')}  wrong "
+                  f"{v.count('wrong')}  (of {len(v)})")
+    print(f"in catalogue: named {counts['correct']}, missed {counts['missed']}, wrong "
+          f"{counts['wrong']} (of {counts['effects']}); out of catalogue: no name "
+          f"{counts['ooc_correct']} of {counts['ooc']}; nulls: false discoveries {counts['false']} "
+          f"of {counts['nulls']}; truth trapped in {counts['trapped']} draws")
+    n_rec = counts["effects"] + counts["ooc"]
+    print(f"recovery_rate: {(counts['correct'] + counts['ooc_correct']) / max(n_rec, 1):.3f}")
     print(f"false_discovery_rate: {counts['false'] / max(counts['nulls'], 1):.3f}")
 
 

@@ -6,6 +6,10 @@ seeds, sensor noise 20 um and 5 um quantisation. The CLI sees only a CSV file.
 The minimum validation gain is 1 NRMSE point (the effects drawn here move the
 tip by 0.1-1 mm against a 20 um noise; rank.py's own bar is 0.3 pp). The
 benchmark benchmarks/discovery_rate.py reports the rates over every kind.
+
+Issue 15: the truth's base parameters (K_b, b, L, gamma1, gamma2) are drawn
+away from the nominal table, the diagnosis's own start: each a factor in
+[0.8, 1.2] drawn from ``default_rng(seed + 1)`` (hidden_effects.draw_base).
 """
 import json
 import subprocess
@@ -16,22 +20,25 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hidden_effects import generate
+from hidden_effects import draw_base, generate
 
 from hasel_diagnosis.data import Record
 
 ROOT = Path(__file__).resolve().parents[1]
 MIN_GAIN_PP = 1.0
+#: relative spread of the truth's base parameters around the nominal table.
+BASE_SPREAD = 0.2
 
 
 def _diagnose(tmp_path, kind, seed, duration_s=40.0):
-    d = generate(kind, seed=seed, duration_s=duration_s)
+    P, _ = draw_base(np.random.default_rng(seed + 1), BASE_SPREAD)
+    d = generate(kind, seed=seed, duration_s=duration_s, P=P)
     csv = tmp_path / "measured.csv"
     Record(d["t_s"], d["voltage_v"], d["tip_m"]).save_csv(csv)
     js = tmp_path / "out.json"
     proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--report",
                            str(tmp_path / "report"), "--json", str(js)],
-                          capture_output=True, text=True, timeout=170)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return d, json.loads(js.read_text())
 
@@ -52,6 +59,7 @@ def test_hidden_effect_is_named(tmp_path, kind, seed, duration_s):
     assert out["gain_pct_points"] >= MIN_GAIN_PP
     assert out["fit_extended_pct"] > out["fit_baseline_pct"]
     assert out["residual_white_before"] is False
+    assert out["status"] == "named" and out["misfit_remains"] is False
     for c in out["candidates"].values():
         assert {"fit_validation_pct", "aic", "params"} <= set(c)
     assert (tmp_path / "report" / "report.md").is_file()
@@ -63,6 +71,8 @@ def test_null_gives_no_discovery(tmp_path):
     assert out["cause"] is None
     assert abs(out["gain_pct_points"]) == 0.0
     assert out["fit_baseline_pct"] > 99.0
+    assert out["status"] in ("white", "no_candidate", "unexplained", "ambiguous",
+                             "base_parameters")
 
 
 def test_generator_is_independent_of_the_catalogue():

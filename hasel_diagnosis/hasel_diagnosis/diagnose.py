@@ -63,6 +63,11 @@ def _fit_one(args):
     return name, res, time.perf_counter() - t0
 
 
+def _refit(args):
+    data, P0, start, free, nfev = args
+    return fit(data, P0, None, start=start, free=free, max_nfev=nfev)
+
+
 def run(record: Record, baseline_params: HaselParameters | None = None, validation=(),
         candidates=None, workers: int = 2, free=BASE_FREE, dt_fit_s: float = 0.02,
         refit_baseline: bool = True, progress=None, fit_when_white: bool = False) -> dict:
@@ -132,32 +137,46 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     # baseline is pinned: refit_baseline=False). The gains are then the effects', not
     # the first baseline's failure.
     refits, tried = [], set()
-    for _ in range(2 if refit_baseline else 0):
-        todo = [nme for nme in decision["plausible"][:MAX_REFITS] if nme not in tried]
-        improved = False
-        for nme in todo:
-            tried.add(nme)
-            b2 = fit(data, P0, None, start={f: results[nme].params[f] for f in free},
-                     free=free, max_nfev=20)
-            refits.append({"from": nme, "sse_est": b2.sse_est, "kept": b2.sse_est < base.sse_est,
-                           "fit_validation_pct": b2.fit_validation_pct})
-            if b2.sse_est < base.sse_est:
-                base, improved = b2, True
-        if not improved:
-            break
-        say("the baseline improved from a candidate's base parameters; ranking again")
-        diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
-                                        base.y_sim[data.val], noise_rms_m=sigma)
-        white_before = diag_before["whiteness"]["white"]
-        decision = rank(base, results, white_before, noise_floor_pct=floor)
-    # rule 6: before naming, the base model with its fixed circuit parameters refitted
-    competitor = None
     extra = tuple(f for f in CIRCUIT_FREE if f not in free)
-    if decision["cause"] and extra and refit_baseline:
-        say(f"refitting the base model with {', '.join(extra)} freed too (rule 6)")
-        best_base = {f: results[decision["cause"]].params[f] for f in free}
-        competitor = fit(data, P0, None, start=best_base, free=tuple(free) + extra, max_nfev=12)
-        decision = rank(base, results, white_before, noise_floor_pct=floor, competitor=competitor)
+    competitor = None
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        for _ in range(2 if refit_baseline else 0):
+            todo = [nme for nme in decision["plausible"][:MAX_REFITS] if nme not in tried]
+            if not todo:
+                break
+            tried.update(todo)
+            jobs = [(data, P0, {f: results[nme].params[f] for f in free}, free, 20) for nme in todo]
+            # rule 6's competitor from the leading candidate's base parameters, alongside
+            if competitor is None and extra:
+                jobs.append((data, P0, {f: results[todo[0]].params[f] for f in free},
+                             tuple(free) + extra, 12))
+            fits = list(pool.map(_refit, jobs)) if pool else [_refit(j) for j in jobs]
+            if competitor is None and extra:
+                competitor = fits.pop()
+            improved = False
+            for nme, b2 in zip(todo, fits, strict=True):
+                refits.append({"from": nme, "sse_est": b2.sse_est, "kept": b2.sse_est < base.sse_est,
+                               "fit_validation_pct": b2.fit_validation_pct})
+                if b2.sse_est < base.sse_est:
+                    base, improved = b2, True
+            if not improved:
+                break
+            say("the baseline improved from a candidate's base parameters; ranking again")
+            diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
+                                            base.y_sim[data.val], noise_rms_m=sigma)
+            white_before = diag_before["whiteness"]["white"]
+            decision = rank(base, results, white_before, noise_floor_pct=floor)
+        # rule 6: the base model with its fixed circuit parameters refitted too
+        if decision["cause"] and extra and refit_baseline:
+            if competitor is None:
+                competitor = _refit((data, P0, {f: results[decision["cause"]].params[f]
+                                                for f in free}, tuple(free) + extra, 12))
+            decision = rank(base, results, white_before, noise_floor_pct=floor,
+                            competitor=competitor)
+    finally:
+        if pool:
+            pool.shutdown()
     best = decision["cause"] or (decision["ranking"][0] if decision["ranking"] else None)
     ext = results[best] if best else base
     diag_after = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],

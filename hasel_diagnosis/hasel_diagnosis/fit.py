@@ -295,9 +295,9 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
     base parameters held, a fit of the candidate's own parameters from the best grid
     point, then a joint polish of all free parameters together.
 
-    Step 1 runs with the base held at the fitted baseline and, when ``nominal`` is
-    given (the parameters the baseline fit itself started from), at those too; steps 2-3
-    continue from the start whose best grid point has the lower estimation error. The second start
+    Steps 1-2 run with the base held at the fitted baseline and, when ``nominal`` is
+    given (the parameters the baseline fit itself started from), at those too; the
+    joint polish starts from the one with the lower estimation error. The second start
     is needed because a baseline fitted to data with an unmodelled effect has bent its
     free parameters to absorb it (a leakage divider halves gamma1, friction cuts K_b by
     five): from there the true cause does not fit, since the base parameters must first
@@ -306,15 +306,20 @@ def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_
     starts = [baseline.base]
     if nominal is not None:
         starts.append(nominal)
-    # the grid scans choose the start: the candidate's own fit (step 2) runs from the
-    # better one only, half the cost of fitting from both (docs/diagnosis.md, "Where the
-    # time goes"); the hidden-effect tests and the benchmark check what it costs in recovery
-    scans = [(base, _grid_scan(data, base, candidate)) for base in starts]
-    scans = [(b, sc) for b, sc in scans if sc is not None]
-    if not scans:
+    # steps 1-2 from each start; the better fitted one continues (choosing by the grid scan
+    # alone halves this cost, but lost a retention draw at +-20 % base spread: 95.4 against
+    # 99.7 %, docs/diagnosis.md "Where the time goes")
+    best = None
+    for base in starts:
+        sc = _grid_scan(data, base, candidate)
+        if sc is None:
+            continue
+        st1 = fit(data, base, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
+        if best is None or st1.sse_est < best[1].sse_est:
+            best = (base, st1)
+    if best is None:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
-    held, (grid, _sse) = min(scans, key=lambda bs: bs[1][1])
-    stage1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=grid)
+    held, stage1 = best
     nfev = stage1.nfev
     ext = {k: v for k, v in stage1.params.items() if "." in k}
     res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev, start_ext=ext)

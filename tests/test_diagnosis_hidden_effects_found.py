@@ -14,6 +14,10 @@ was being changed. The minimum validation gain is per kind (docs/diagnosis.md,
 ~0.04-0.06 pp per gram on these records (0.19-0.30 pp at 5 g, two seeds), so its
 minimum is 0.15 pp, above the diagnosis' own smallest bar (0.1 pp, rank.py); leakage
 and friction gain >= 1 pp at the weak ends of their ranges, and are asked 0.5 pp.
+
+Issue 15: the truth's base parameters are drawn away from the nominal table (each of
+K_b, b, L, gamma1, gamma2 a factor in [0.8, 1.2] from ``default_rng(seed + 1)``).
+(File renamed from test_hidden_effects_found.py: the diagnosis's tests are test_diagnos*.)
 """
 import json
 import subprocess
@@ -24,7 +28,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hidden_effects import EFFECTS, generate
+from hidden_effects import EFFECTS, draw_base, generate
 
 ROOT = Path(__file__).resolve().parents[1]
 #: minimum validation gain (NRMSE points) the test requires, per kind.
@@ -42,14 +46,15 @@ def _diagnose(tmp_path, d):
     js = tmp_path / "out.json"
     proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--report",
                            str(tmp_path / "report"), "--json", str(js)],
-                          capture_output=True, text=True, timeout=170)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return json.loads(js.read_text())
 
 
 @pytest.mark.parametrize("kind,seed", CASES)
 def test_hidden_effect_is_named(tmp_path, kind, seed):
-    d = generate(kind, seed=seed, duration_s=DURATION_S)
+    P, _ = draw_base(np.random.default_rng(seed + 1), 0.2)
+    d = generate(kind, seed=seed, duration_s=DURATION_S, P=P)
     for k, v in d["effect"].items():            # the draw is inside the documented range
         lo, hi = EFFECTS[kind][k]
         assert lo <= v <= hi
