@@ -7,7 +7,8 @@ noise, 5 um quantisation). Seeds are draws of ``numpy.random.default_rng(15)``
 changed; each seed also draws the effect's magnitude and, through ``default_rng(seed + 1)``,
 the truth's base parameters within +-20 % of the nominal table. For nulls the spread also
 covers parameters outside the identification's free set (the drift circuit's R and r_L,
-the links' mass: the inertia).
+the links' mass: the inertia); R and r_L are then each set 10-20 % off the table,
+either sign, so that every such null has a circuit the baseline file does not know.
 
 Two paths for nulls: ``hasel-diagnose`` alone, and the main job's chain,
 ``hasel-identify`` then ``hasel-diagnose --baseline`` (the baseline file carries the
@@ -25,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import BASE_FREE, OUT_OF_CATALOGUE, OUTSIDE_FREE, draw_base, generate
 
 from hasel_diagnosis.data import Record
+from hasel_model import HaselParameters
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION_S = 40.0
@@ -32,7 +34,13 @@ _SEEDS = [int(x) for x in np.random.default_rng(15).integers(1 << 30, size=10)]
 
 
 def _record(tmp_path, kind, seed, names=BASE_FREE):
-    P, f = draw_base(np.random.default_rng(seed + 1), 0.2, names)
+    rng = np.random.default_rng(seed + 1)
+    P, f = draw_base(rng, 0.2, names)
+    if "R" in names:   # the circuit surely differs from the table: 10-20 % off, either sign
+        for k in ("R", "r_L"):
+            f[k] = 1.0 + float(rng.choice([-1.0, 1.0]) * rng.uniform(0.1, 0.2))
+        P = P.replace(**{k: float(HaselParameters.default(n=4).values[k][0]) * f[k]
+                         for k in ("R", "r_L")})
     d = generate(kind, seed=seed, duration_s=DURATION_S, P=P)
     csv = tmp_path / "measured.csv"
     Record(d["t_s"], d["voltage_v"], d["tip_m"]).save_csv(csv)
@@ -50,7 +58,7 @@ def _diagnose(tmp_path, csv, *extra):
 @pytest.mark.parametrize("seed", _SEEDS[:2])
 def test_null_with_spread_outside_the_free_set_alone(tmp_path, seed):
     d, f, csv = _record(tmp_path, None, seed, BASE_FREE + OUTSIDE_FREE)
-    assert any(abs(f[k] - 1.0) > 0.05 for k in ("R", "r_L"))   # the circuit differs
+    assert min(abs(f[k] - 1.0) for k in ("R", "r_L")) >= 0.1   # the circuit differs
     out = _diagnose(tmp_path, csv)
     assert out["cause"] is None, (f, out["verdict"])
     assert out["gain_pct_points"] == 0.0
