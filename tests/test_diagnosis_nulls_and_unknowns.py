@@ -29,6 +29,8 @@ from hasel_diagnosis.data import Record
 from hasel_model import HaselParameters
 
 ROOT = Path(__file__).resolve().parents[1]
+#: a diagnosis takes 30-60 s on a quiet machine and several minutes on a loaded one
+pytestmark = pytest.mark.timeout(1200)
 DURATION_S = 40.0
 _SEEDS = [int(x) for x in np.random.default_rng(15).integers(1 << 30, size=10)]
 
@@ -95,8 +97,13 @@ def test_measurement_chain_effect_is_named_or_ambiguous_with_it(tmp_path, kind, 
     d, f, csv = _record(tmp_path, kind, seed)
     out = _diagnose(tmp_path, csv)
     # averaging looks like a latency on step records: "ambiguous between" them, with the
-    # chirp that separates them, is an honest answer; any other name is not
-    if out["cause"] is None:
+    # chirp that separates them, is an honest answer; so is "unexplained" with this kind as
+    # the best, partial candidate (measured: a 191 ms window, +7.1 pp, a 27 um residual left
+    # structured, docs/diagnosis.md); any other name is not
+    if out["cause"] is None and out["status"] == "unexplained":
+        assert out["partial"] == kind, (d["effect"], out["verdict"])
+        assert out["misfit_remains"] or out["structure_removed"] < 0.5
+    elif out["cause"] is None:
         assert kind in out["ambiguous_with"], (d["effect"], out["verdict"])
         assert out["experiment"]["name"] == "high_rate_chirp"
     else:
