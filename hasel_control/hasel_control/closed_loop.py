@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hasel_model import FittedDiscreteGradient, HaselModel
+from hasel_model import FittedDiscreteGradient, HaselModel, Plant
 from hasel_model.inputs import as_signal
 
 from .controller import IdaPbcController
@@ -41,6 +41,10 @@ class ClosedLoopResult:
     integral_state: np.ndarray
     x: np.ndarray | None = None
     x_final: np.ndarray = field(default=None, repr=False)
+    #: with an estimator: its tip estimate at every control instant, m (NaN at t = 0)
+    tip_estimate_m: np.ndarray | None = None
+    #: with an estimator: its status string at every control instant ("" at t = 0)
+    estimator_status: list | None = None
 
     def window(self, t0: float, t1: float) -> np.ndarray:
         """Boolean mask of samples with t0 <= t < t1."""
@@ -50,7 +54,9 @@ class ClosedLoopResult:
 def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, duration_s: float,
                     control_period_s: float, plant_step_s: float | None = None,
                     setpoints=((0.0, 0.02),), d_u=None, d_a=None, x0=None,
-                    keep_states: bool = False, integrator_options: dict | None = None) -> ClosedLoopResult:
+                    keep_states: bool = False, integrator_options: dict | None = None,
+                    estimator=None, tip_noise_std_m: float = 0.0, voltage_noise_std_v: float = 0.0,
+                    seed: int = 0, plant_method: str = "dg") -> ClosedLoopResult:
     """Run controller + plant for ``duration_s`` seconds.
 
     Parameters
@@ -74,6 +80,18 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
     integrator_options : dict, optional
         Extra keyword arguments for :class:`hasel_model.FittedDiscreteGradient`
         (its defaults otherwise).
+    estimator : object with ``step(time_s, tip_m, tip_valid, voltage_v)``, optional
+        A state estimator (e.g. :class:`hasel_estimation.ekf.HaselEKF`) that the
+        controller then runs on instead of the true state: after every plant step
+        (``plant_step_s``, the sensor period) it gets the tip plus white noise of
+        ``tip_noise_std_m`` and the applied voltage (command + d_a) plus noise of
+        ``voltage_noise_std_v``; its last estimate's ``x`` is the controller's state.
+    seed : int
+        Seed of that measurement noise.
+    plant_method : {"dg", "fast"}
+        The plant's integrator: ``FittedDiscreteGradient.step_robust`` (default) or
+        the compiled fast path :class:`hasel_model.Plant` ``(method="fast")``, which
+        is what the sim node runs (base model only; ``integrator_options`` unused).
     """
     T = float(control_period_s)
     if not math.isfinite(T) or T <= 0:
@@ -84,8 +102,13 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
     N = int(round(float(duration_s) / T))
     du_sig, da_sig = as_signal(d_u), as_signal(d_a)
     sched = sorted((float(t), float(tip)) for t, tip in setpoints)
-    integ = FittedDiscreteGradient(plant_model, h, **(integrator_options or {}))
+    if plant_method not in ("dg", "fast"):
+        raise ValueError(f"plant_method must be 'dg' or 'fast', got {plant_method!r}")
     x = plant_model.rest_state() if x0 is None else np.array(x0, float)
+    if plant_method == "fast":
+        plant = Plant(plant_model, max_step_s=h, x0=x, method="fast")
+    else:
+        integ = FittedDiscreteGradient(plant_model, h, **(integrator_options or {}))
     n = controller.n
     tips = np.empty(N + 1)
     sp = np.full(N + 1, np.nan)
@@ -97,20 +120,45 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
     tips[0] = plant_model.tip_m(x)
     if keep_states:
         X[0] = x
+    rng = np.random.default_rng(seed)
+    tip_est = np.full(N + 1, np.nan) if estimator is not None else None
+    status = [""] * (N + 1) if estimator is not None else None
+    x_ctl = x
+    if estimator is not None:
+        e = estimator.step(0.0, tips[0] + rng.normal() * tip_noise_std_m, True,
+                           rng.normal() * voltage_noise_std_v)
+        x_ctl = e.x
     nxt = 0
     for k in range(N):
         t0 = k * T
         while nxt < len(sched) and sched[nxt][0] <= t0 + 1e-12:
             controller.set_setpoint(sched[nxt][1])
             nxt += 1
-        out = controller.compute(x, T)
+        out = controller.compute(x_ctl, T)
+        flags = set()
         for j in range(m):
             a, b = t0 + j * h, t0 + (j + 1) * h
             # step_robust: the integrator predicts from its own history and halves a
             # step whose iteration fails (bang-bang commands of the paper's gains)
-            x, _ = integ.step_robust(x, out.voltage_v, d_u=du_sig.mean(a, b),
-                                     d_a=da_sig.mean(a, b))
+            da = da_sig.mean(a, b)
+            if plant_method == "fast":
+                plant.advance(out.voltage_v, h, d_u=du_sig.mean(a, b), d_a=da)
+                x = plant.state
+            else:
+                x, _ = integ.step_robust(x, out.voltage_v, d_u=du_sig.mean(a, b), d_a=da)
+            if estimator is not None:
+                e = estimator.step(b, plant_model.tip_m(x) + rng.normal() * tip_noise_std_m,
+                                   True, out.voltage_v + da + rng.normal() * voltage_noise_std_v)
+                flags.update(e.status.split("+"))
         i = k + 1
+        if estimator is not None:
+            x_ctl = e.x
+            tip_est[i] = e.tip_m
+            if len(flags) > 1:
+                flags.discard("ok")
+            status[i] = "+".join(sorted(flags))
+        else:
+            x_ctl = x
         tips[i] = plant_model.tip_m(x)
         sp[i] = out.setpoint_m
         U[i] = out.voltage_v
@@ -123,7 +171,7 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
     sp[0] = sp[1] if N else np.nan
     return ClosedLoopResult(t_s=np.arange(N + 1) * T, tip_m=tips, setpoint_m=sp, voltage_v=U,
                             voltage_unsaturated_v=Uu, saturated=sat, integral_state=XC, x=X,
-                            x_final=x)
+                            x_final=x, tip_estimate_m=tip_est, estimator_status=status)
 
 
 def step_metrics(t_s, tip_m, setpoint_m: float, band: float = 0.02, t0_s: float = 0.0,

@@ -65,6 +65,9 @@ class ControlOutput:
         setpoint - tip of the given state, m.
     tip_m, setpoint_m : float
         Tip of the given state and the setpoint, m.
+    behind_straight : bool
+        Every joint of the given state is bent backwards (theta_i < 0), where
+        nothing zips and the voltage has no grip; the integral was held.
     """
 
     voltage_v: float
@@ -75,6 +78,7 @@ class ControlOutput:
     error_m: float
     tip_m: float
     setpoint_m: float
+    behind_straight: bool = False
 
 
 def _finite_positive(name, value):
@@ -112,6 +116,14 @@ class IdaPbcController:
     * Anti-windup is conditional integration: while the command is clipped,
       an update of x_c that would drive the unsaturated voltage further past
       the active limit is skipped.
+    * Trap awareness: with every theta_i < 0 (bent backwards) no electrode zips
+      (l_e = 0, dC/dtheta = 0), so the voltage exerts no torque
+      and the chain returns only elastically, to theta = 0 from below. The
+      integral is held there (``behind_straight``): integrating an error that
+      no command can reduce would only wind up. Keeping the chain out of that
+      region is the job of the whole loop (saturate at once, an estimator that
+      re-acquires on a fast transient): see docs/control.md "Never losing the
+      actuator".
     * Setpoint changes are bumpless with integral action: x_c is shifted along
       dU/dx_c so that the unsaturated voltage at the last state is unchanged.
     * The paper's J_13, J_23, r_33, J_43 divide by M^-1 p (zero at rest); they are
@@ -362,9 +374,10 @@ class IdaPbcController:
         else:
             cmd, sat = u, 0
         frozen = False
+        behind = bool(np.all(arr[self._sl[0]] < 0.0))
         if ia:
             step = dt_s * rate
-            if sat and sat * float(w @ step) > 0.0:
+            if (sat and sat * float(w @ step) > 0.0) or behind:
                 frozen = True
             else:
                 self._xc = self._xc + step
@@ -375,7 +388,8 @@ class IdaPbcController:
         tip = self._geo.tip(arr[self._sl[0]])
         return ControlOutput(voltage_v=float(cmd), voltage_unsaturated_v=float(u),
                              saturated=bool(sat), integral_state=xc_out, integral_frozen=frozen,
-                             error_m=target.tip_m - tip, tip_m=tip, setpoint_m=target.tip_m)
+                             error_m=target.tip_m - tip, tip_m=tip, setpoint_m=target.tip_m,
+                             behind_straight=behind)
 
     # ------------------------------------------------------------ monitoring
     def desired_hamiltonian(self, x) -> float:

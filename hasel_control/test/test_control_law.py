@@ -150,3 +150,24 @@ def test_linearised_loop_dimensions_and_rate_behaviour(model, solver):
     assert r1 / r2 == pytest.approx(2.0, rel=0.15)
     # node-rate gains: the same closed loop at both rates
     assert slowest_rate(node, 1e-3) == pytest.approx(slowest_rate(node, 2e-3), rel=0.05)
+
+
+def test_integral_is_held_while_the_chain_is_bent_backwards(model, solver):
+    """theta_i < 0 everywhere: nothing zips, no voltage has grip, so the integral must not
+    wind up there (it would be released as an overshoot once the chain is back); just
+    past straight (one joint forward) it integrates again."""
+    ctl = IdaPbcController(model, Gains.node_rate(), equilibria=solver)
+    ctl.set_setpoint(0.02)
+    x = model.rest_state()
+    x[model.layout.slices["theta"]] = -0.02
+    first = ctl.compute(x, 1e-2)
+    xc = ctl.integral_state
+    for _ in range(20):
+        out = ctl.compute(x, 1e-2)
+        assert out.behind_straight and out.integral_frozen
+    np.testing.assert_array_equal(ctl.integral_state, xc)
+    assert first.voltage_v == ctl.voltage_limit_v          # it still asks for all it has
+    fwd = x.copy()
+    fwd[model.layout.slices["theta"].start] = 0.01
+    out = ctl.compute(fwd, 1e-2)
+    assert not out.behind_straight

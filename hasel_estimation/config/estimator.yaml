@@ -24,5 +24,6 @@ hasel_estimator:
     nis_window: 200                         # samples
     nis_probability: 0.99999                # 1
     max_consecutive_rejections: 10          # samples
+    reacquire_after_rejections: 3           # samples
     max_gap_steps: 200                      # steps
     prediction: "fast"

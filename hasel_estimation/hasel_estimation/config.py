@@ -63,6 +63,10 @@ PARAMETERS: dict[str, tuple] = {
                                    "this many rejected tip samples in a row count as "
                                    "divergence: the covariance is re-inflated and the next "
                                    "sample is accepted"),
+    "reacquire_after_rejections": (3, 1, 100000, "samples",
+                                   "this many rejected tip samples in a row whose innovations "
+                                   "share one sign are a real fast transient, not glitches: "
+                                   "the filter re-acquires from the measured tip at once"),
     "max_gap_steps": (200, 1, 100000, "steps",
                       "longest gap between samples filled by prediction; longer gaps are "
                       "predicted over this many steps and flagged"),
@@ -99,6 +103,7 @@ class EstimatorConfig:
     nis_window: int = PARAMETERS["nis_window"][0]
     nis_probability: float = PARAMETERS["nis_probability"][0]
     max_consecutive_rejections: int = PARAMETERS["max_consecutive_rejections"][0]
+    reacquire_after_rejections: int = PARAMETERS["reacquire_after_rejections"][0]
     max_gap_steps: int = PARAMETERS["max_gap_steps"][0]
     prediction: str = PARAMETERS["prediction"][0]
 

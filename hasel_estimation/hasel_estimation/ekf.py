@@ -27,10 +27,14 @@ Per sample (:meth:`HaselEKF.step`):
    gated: a normalised innovation squared (NIS) beyond the chi-square
    ``gate_probability`` quantile is rejected as an outlier.
 3. **Monitor**: the NIS sum over the last ``nis_window`` accepted samples is
-   tested against its chi-square quantile, and ``max_consecutive_rejections``
-   rejections in a row also count as divergence. On divergence the flag is
-   raised and the covariance re-inflated to its initial size, so the filter
-   re-acquires instead of rejecting forever.
+   tested against its chi-square quantile, ``max_consecutive_rejections``
+   rejections in a row count as divergence, and so do
+   ``reacquire_after_rejections`` rejections in a row whose innovations all
+   have the same sign: glitches of a laser scatter, a real fast transient the
+   model did not predict (a load step) pushes every innovation the same way,
+   and rejecting it would lock the filter out while the actuator moves. On
+   divergence the filter re-acquires from the measured tip (the status carries
+   ``diverged+reacquired``), so it never rejects the truth for long.
 
 Missing laser samples (``tip_valid`` false, NaN) are predict-only.
 """
@@ -77,8 +81,10 @@ class Estimate:
     nis : float
         Normalised innovation squared of the tip sample (NaN when there was none).
     status : str
-        "ok", "dropout", "outlier_rejected", "diverged", "gap", "integrator_fallback",
-        "voltage_invalid" (several joined by "+").
+        "ok", "dropout", "outlier_rejected", "diverged", "reacquired", "gap",
+        "integrator_fallback", "voltage_invalid" (several joined by "+"). "diverged"
+        without "reacquired" means there was no tip sample to re-acquire from (the
+        covariance was re-inflated instead).
     diverged : bool
         The divergence test failed at this sample.
     full_covariance : ndarray (nz, nz)
@@ -145,6 +151,8 @@ class HaselEKF:
         self._nis = deque(maxlen=cfg.nis_window)
         self._nis_sum = 0.0
         self._rejections = 0
+        self._same_sign = 0
+        self._last_sign = 0.0
         self._T = np.eye(self.nz)
         self._T[self.i_lp, self.i_lp] = 0.0
         if self.fast:
@@ -209,6 +217,7 @@ class HaselEKF:
         self._nis.clear()
         self._nis_sum = 0.0
         self._rejections = 0
+        self._same_sign = 0
         self.last = None
 
     def initialize_from_measurement(self, tip_m: float, voltage_v: float,
@@ -476,6 +485,14 @@ class HaselEKF:
                 Hr, innov = self._tip_row(), h - self.model.tip_m(self.x)
             nis, ok = self._scalar_update(innov, Hr, cfg.tip_std_m ** 2, flags, "tip")
             self._rejections = 0 if ok else self._rejections + 1
+            sign = float(np.sign(innov))
+            if ok:
+                self._same_sign = 0
+            elif self._same_sign and sign == self._last_sign:
+                self._same_sign += 1
+            else:
+                self._same_sign = 1
+            self._last_sign = sign
             if ok:
                 if len(self._nis) == self._nis.maxlen:
                     self._nis_sum -= self._nis[0]
@@ -494,6 +511,8 @@ class HaselEKF:
         diverged = self._check_divergence(h, U, t)
         if diverged:
             flags.add("diverged")
+            if h is not None:
+                flags.add("reacquired")
         if self.fast:
             ok = np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.Pr)) and \
                 np.isfinite(self.d_u)
@@ -512,7 +531,8 @@ class HaselEKF:
 
     def _check_divergence(self, tip_m, U, t) -> bool:
         cfg = self.cfg
-        bad = self._rejections >= cfg.max_consecutive_rejections
+        bad = (self._rejections >= cfg.max_consecutive_rejections
+               or self._same_sign >= cfg.reacquire_after_rejections)
         full = len(self._nis) == self._nis.maxlen
         if full and self._nis_sum > self._nis_limit:
             bad = True
@@ -530,6 +550,7 @@ class HaselEKF:
             else:
                 self.P = self.P + self.initial_covariance(self.x)
             self._rejections = 0
+            self._same_sign = 0
             self._nis.clear()
             self._nis_sum = 0.0
         return bad
