@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Set up the workspace (scripts/setup.sh), then run the main job:
-# the simulated graph through the paper's scenario, recorded to a bag, then
-# identification and diagnosis from that bag (hasel_bringup.main_job).
-# Arguments are passed on to the main job.
+# Set up the workspace (scripts/setup.sh), then run the main job
+# (hasel_bringup.main_job): the sim plays a drawn actuator with a hidden effect
+# (default charge retention), an open-loop identification run and a closed-loop run
+# (EKF + IDA-PBC, three setpoints, d_u and d_a) are recorded to bags, then
+# hasel-identify and hasel-diagnose find out what the nominal model gets wrong;
+# out/main_<date>_<time>/report.md shows it beside the truth.
+# Arguments are passed on to the main job (--help lists them; e.g. --effect none).
+# Exit status: the main job's (0 ok; 1 actuator outside its band at the end,
+# identification not converged or diagnosis not run; 2 a graph run failed).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"

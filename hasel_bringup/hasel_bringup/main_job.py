@@ -65,8 +65,16 @@ PAPER_D_U_NM, PAPER_D_A_V = -0.04, -30.0
 DEFAULT_D_U_NM = -0.003
 #: Base parameters drawn with one factor each (common to the subsystems), log-uniform
 #: in [1/DRAW_SPAN, DRAW_SPAN].
-DRAWN = ("K_b", "b", "gamma1", "gamma2", "L")
+#: K_b is not drawn: from one tip record only the ratios K_b : b : gamma1^2 are
+#: identifiable (the fit's correlations between them are 0.9995-0.9998), so
+#: identification fixes K_b at nominal and frees the others (FREE).
+DRAWN = ("b", "gamma1", "gamma2", "L")
+FREE = "b,L,gamma1,gamma2"
 DRAW_SPAN = 1.25
+#: The drawn rig must reach the job's top setpoint at no more than this voltage (the
+#: nominal model needs 8.86 kV for 2 cm), so that the loop has headroom for d_u; draws
+#: that need more are drawn again (the rig maker's choice, said in the output).
+MAX_SETPOINT_VOLTAGE_V = 9.2e3
 #: Effect magnitudes drawn log-uniformly in realistic ranges (those of the hidden-effect
 #: tests, tests/hidden_effects.py; docs/diagnosis.md).
 EFFECT_RANGES = {"retention": {"C_r": (8e-11, 3e-10), "R_r": (1e10, 4e10)},
@@ -74,17 +82,31 @@ EFFECT_RANGES = {"retention": {"C_r": (8e-11, 3e-10), "R_r": (1e10, 4e10)},
 VOLTAGE_LIMIT_V = 10e3
 
 
-def draw_rig(seed: int, effect: str, run_dir: Path) -> dict:
+def draw_rig(seed: int, effect: str, run_dir: Path, setpoint_m: float = 0.02) -> dict:
     """The "real" actuator: drawn base parameters (written to a YAML for the sim) and
-    the effect's drawn settings. Returns the truth (revealed only at the end)."""
-    from hasel_model import HaselParameters
+    the effect's drawn settings. Returns the truth (revealed only at the end).
+
+    Draws whose steady state at ``setpoint_m`` needs more than
+    :data:`MAX_SETPOINT_VOLTAGE_V` (base model) are drawn again, up to 50 times."""
+    from hasel_model import EquilibriumSolver, HaselModel, HaselParameters, UnreachableSetpointError
 
     rng = np.random.default_rng(seed)
     nominal = HaselParameters.default(4)
-    factors = {k: float(np.exp(rng.uniform(-np.log(DRAW_SPAN), np.log(DRAW_SPAN))))
-               for k in DRAWN}
-    params = nominal.replace(**{k: np.asarray(getattr(nominal, k), float) * f
-                                for k, f in factors.items()})
+    for attempt in range(50):
+        redraws = attempt
+        factors = {k: float(np.exp(rng.uniform(-np.log(DRAW_SPAN), np.log(DRAW_SPAN))))
+                   for k in DRAWN}
+        params = nominal.replace(**{k: np.asarray(getattr(nominal, k), float) * f
+                                    for k, f in factors.items()})
+        try:
+            u = EquilibriumSolver(HaselModel(params)).for_tip(
+                setpoint_m, voltage_limit_v=MAX_SETPOINT_VOLTAGE_V).voltage_v
+        except UnreachableSetpointError:
+            continue
+        break
+    else:
+        raise GraphError(f"no drawn actuator reaches {setpoint_m * 100:g} cm within "
+                         f"{MAX_SETPOINT_VOLTAGE_V:g} V in 50 draws (seed {seed})")
     path = run_dir / "truth_parameters.yaml"
     params.save_yaml(path)
     eff = {}
@@ -96,8 +118,9 @@ def draw_rig(seed: int, effect: str, run_dir: Path) -> dict:
         eff = {k: float(np.exp(rng.uniform(np.log(lo), np.log(hi)))) for k, (lo, hi) in ranges.items()}
     return {"params_file": str(path), "factors": factors,
             "values": {k: float(np.mean(getattr(params, k))) for k in DRAWN},
-            "nominal": {k: float(np.mean(getattr(nominal, k))) for k in DRAWN},
-            "effect": effect, "effect_params": eff}
+            "nominal": {k: float(np.mean(getattr(nominal, k))) for k in (*DRAWN, "K_b")},
+            "effect": effect, "effect_params": eff, "redraws": redraws,
+            "setpoint_voltage_v": float(u)}
 
 
 def sim_params(truth: dict) -> dict:
@@ -348,10 +371,23 @@ def _read_json(path: Path):
         return None
 
 
+def _wandered(ident: dict | None, truth: dict) -> str:
+    """Identified parameters more than a factor 10 from nominal (the draw is within
+    DRAW_SPAN of it), as text; "" when none."""
+    if not ident:
+        return ""
+    bad = []
+    for k, v in (ident.get("parameters") or {}).items():
+        nom = truth["nominal"].get(k)
+        if nom and np.isfinite(v) and not (0.1 < float(np.mean(v)) / nom < 10.0):
+            bad.append(f"{k} = {float(np.mean(v)):.4g} (nominal {nom:.4g})")
+    return ", ".join(bad)
+
+
 def _truth_table(truth: dict, ident: dict | None, diag: dict | None) -> list:
     """Markdown rows: drawn truth beside what identification and diagnosis found."""
     rows = ["| | nominal (start) | truth (drawn) | identified |", "|---|---|---|---|"]
-    vals = (ident or {}).get("values", {})
+    vals = (ident or {}).get("parameters", {})
     for k in DRAWN:
         got = vals.get(k)
         got_s = f"{float(np.mean(got)):.4g}" if got is not None else "(not fitted)"
@@ -411,10 +447,11 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     failures = []
     try:
-        truth = draw_rig(args.seed, args.effect, run_dir)
+        truth = draw_rig(args.seed, args.effect, run_dir, args.setpoint_m)
         _say("the sim plays a drawn actuator (base parameters and "
              + ("no hidden effect" if args.effect == "none" else "one hidden effect")
-             + "; revealed at the end)")
+             + f"; revealed at the end; {truth['redraws']} draws rejected that could not reach "
+             f"{args.setpoint_m * 100:g} cm within {MAX_SETPOINT_VOLTAGE_V:g} V)")
         ol_bag = run_open_loop(args, run_dir, truth)
         cl_bag = run_closed_loop(args, run_dir, truth)
     except GraphError as exc:
@@ -434,17 +471,21 @@ def main(argv=None) -> int:
                         f"(tip {fig['final_tip_m'] * 100:.3f} cm)")
     # identification: baseline from the open-loop bag, validated on the closed-loop bag
     ident_json = run_dir / "identification.json"
-    id_args = [str(ol_bag), "--validate", str(cl_bag), "--out", str(run_dir / "identified.yaml"),
+    id_args = [str(ol_bag), "--validate", str(cl_bag), "--free", FREE,
+               "--out", str(run_dir / "identified.yaml"),
                "--report", str(run_dir / "identification"), "--json", str(ident_json)]
     if args.max_nfev:
         id_args += ["--max-nfev", str(args.max_nfev)]
     line, rc = _run_cli("hasel-identify", id_args, run_dir / "identify.log", args.identify_timeout_s)
     summary.append(line)
     ident = _read_json(ident_json)
+    wandered = _wandered(ident, truth)
     if ident is None or rc != 0 or not ident.get("success"):
         failures.append("identification did not converge"
                         + (f" ({ident.get('message')})" if ident else f" ({line})"))
-    else:
+    elif wandered:
+        failures.append("identification wandered to absurd parameters: " + wandered)
+    if ident is not None:
         fv = ident.get("fit_validation_pct") or {}
         summary.append("identification: validation fit on the closed-loop bag "
                        + (", ".join(f"{v:.1f} %" for v in fv.values()) or "(none)")

@@ -57,6 +57,21 @@ def _segments(schedule, t_end):
             for i, (t, h) in enumerate(sched) if t < t_end]
 
 
+def recorded_schedule(d: dict) -> list:
+    """[(t_s, tip_m)] where the controller status's setpoint changed (NaN skipped)."""
+    out = []
+    for t, h in zip(d["st_t"], d["setpoint"], strict=True):
+        if math.isfinite(h) and (not out or h != out[-1][1]):
+            out.append((float(t), float(h)))
+    if out:
+        out[0] = (0.0, out[0][1])
+    return out
+
+
+def _s(v):
+    return "never" if math.isnan(v) else f"{v:.2f} s"
+
+
 def closed_loop_figures(d: dict, schedule, disturbances, voltage_limit_v: float) -> dict:
     """Figures of the closed-loop run (the summary and the plot use these).
 
@@ -65,6 +80,11 @@ def closed_loop_figures(d: dict, schedule, disturbances, voltage_limit_v: float)
     """
     t, tip = d["t"], d["tip"]
     t_end = float(t[-1])
+    recorded = recorded_schedule(d)
+    if recorded:
+        # the controller's own record of when each setpoint took effect (a setpoint sent
+        # while the lock-step graph runs arrives a few control periods after its time)
+        schedule = recorded
     segs = []
     for t0, t1, h in _segments(schedule, t_end):
         sel = (t >= t0) & (t < t1)
@@ -140,7 +160,7 @@ def summary_lines(f: dict) -> list:
         if math.isnan(s["overshoot_pct"]):
             txt += "no step (already there); "
         else:
-            txt += (f"first in the 2 % band after {s['enter_band_s']:.2f} s, overshoot "
+            txt += (f"first in the 2 % band after {_s(s['enter_band_s'])}, overshoot "
                     f"{s['overshoot_pct']:.1f} % of the step, ")
         txt += ("settled (stays in the band) after "
                 f"{s['settled_s']:.2f} s" if not math.isnan(s["settled_s"])
@@ -149,7 +169,7 @@ def summary_lines(f: dict) -> list:
         out.append(txt)
     for w in f["disturbances"]:
         what = (f"d_u = {w['d_u_nm'] * 1e3:g} mN*m" if w["d_u_nm"] else f"d_a = {w['d_a_v']:g} V")
-        back = (f"back in the band {w['back_in_band_s']:.2f} s after it"
+        back = (f"back in the band {_s(w['back_in_band_s'])} after it"
                 if not math.isnan(w["back_in_band_s"]) else "NOT back in the band afterwards")
         out.append(f"{what} on [{w['t0']:g}, {w['t1']:g}) s: max |tip - h*| {w['max_err_m'] * 1e3:.3f} mm "
                    f"(before it: {w['err_before_m'] * 1e3:.3f} mm), at its end "
