@@ -5,18 +5,22 @@ again ("enters the 2 % band" hiding an overshoot, a d_a line left over from d_u,
 import math
 
 import numpy as np
+import pytest
 
 from hasel_bringup import main_report
 
 T = np.arange(0, 10.0, 0.005)
 
 
-def _data(tip, cmd, unsat=None):
+def _data(tip, cmd, unsat=None, schedule=((0.0, 0.02),)):
     st_t = T[::2]
+    sp = np.full(st_t.size, np.nan)
+    for t0, h in schedule:
+        sp[st_t >= t0] = h
     c = np.interp(st_t, T, cmd)
     u = c if unsat is None else np.interp(st_t, T, unsat)
     return {"t": T, "tip": tip, "applied_v": cmd, "st_t": st_t,
-            "setpoint": np.full(st_t.size, 0.02), "cmd_v": c, "cmd_unsat_v": u,
+            "setpoint": sp, "cmd_v": c, "cmd_unsat_v": u,
             "saturated": np.abs(u) > 10e3 - 1e-6, "est_t": T, "est_tip": tip + 1e-5,
             "est_status": ["ok"] * T.size}
 
@@ -55,8 +59,12 @@ def test_lost_actuator_fails_the_end_and_pins_the_limit():
 
 def test_held_loop_passes_the_end():
     tip = np.full(T.size, 0.02) + 1e-5 * np.sin(T)
-    f = main_report.closed_loop_figures(_data(tip, np.full(T.size, 8.9e3)),
-                                        [(0.0, 0.02), (4.0, 0.015), (7.0, 0.02)], [], 10e3)
+    sched = [(0.0, 0.02), (4.0, 0.015), (7.0, 0.02)]
+    # the controller's record says the second setpoint took effect 30 ms late
+    rec = [(0.0, 0.02), (4.03, 0.015), (7.0, 0.02)]
+    f = main_report.closed_loop_figures(_data(tip, np.full(T.size, 8.9e3), schedule=rec),
+                                        sched, [], 10e3)
     assert f["final_in_band"]                        # last setpoint 2 cm, tip at 2 cm
     assert len(f["segments"]) == 3
+    assert f["segments"][1]["t0"] == pytest.approx(4.03)     # the record wins
     assert f["at_limit_fraction"] == 0.0
