@@ -1,9 +1,9 @@
 """The main job (``bash scripts/main.sh``): a "real" actuator found out, end to end.
 
 1. **A rig with something to find.** The sim plays an actuator whose base
-   parameters are drawn away from nominal (seeded; K_b, b, gamma1, gamma2 and L by
-   log-uniform factors within x/ 1.25) with one effect the nominal model lacks,
-   switched on through the sim's ``extensions`` / ``extension_params``
+   parameters are drawn away from nominal (seeded; b, gamma1 and gamma2 by
+   log-uniform factors within x/ 1.25; why not K_b and L: :data:`DRAWN`) with one
+   effect the nominal model lacks, switched on through the sim's ``extensions`` / ``extension_params``
    (:mod:`hasel_sim.plant_factory`): by default charge retention (Cisneros et al.,
    Mechatronics 2025); ``--effect NAME|none`` chooses another. The truth is printed
    only at the end, beside what was found.
@@ -66,10 +66,12 @@ DEFAULT_D_U_NM = -0.003
 #: Base parameters drawn with one factor each (common to the subsystems), log-uniform
 #: in [1/DRAW_SPAN, DRAW_SPAN].
 #: K_b is not drawn: from one tip record only the ratios K_b : b : gamma1^2 are
-#: identifiable (the fit's correlations between them are 0.9995-0.9998), so
-#: identification fixes K_b at nominal and frees the others (FREE).
-DRAWN = ("b", "gamma1", "gamma2", "L")
-FREE = "b,L,gamma1,gamma2"
+#: identifiable (the fit's correlations between them were 0.9995-0.9998 with K_b free),
+#: so identification fixes K_b at nominal and frees the others (FREE). L is not drawn
+#: either: on a record of tens of seconds the 5 s drift and a slow effect (retention,
+#: creep) trade off, and a free L wandered to 2.7e7 H in a 12 s trial run.
+DRAWN = ("b", "gamma1", "gamma2")
+FREE = "b,gamma1,gamma2"
 DRAW_SPAN = 1.25
 #: The drawn rig must reach the job's top setpoint at no more than this voltage (the
 #: nominal model needs 8.86 kV for 2 cm), so that the loop has headroom for d_u; draws
@@ -408,7 +410,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="hasel_bringup.main_job", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="out", help="output folder (default out/)")
     ap.add_argument("--duration", type=float, default=12.0, help="closed-loop sim time, s")
-    ap.add_argument("--open-loop-s", type=float, default=30.0, help="open-loop sim time, s")
+    ap.add_argument("--open-loop-s", type=float, default=24.0, help="open-loop sim time, s")
     ap.add_argument("--setpoint-m", type=float, default=0.02)
     ap.add_argument("--sensor-rate-hz", type=float, default=200.0)
     ap.add_argument("--control-rate-hz", type=float, default=100.0)

@@ -116,7 +116,9 @@ def closed_loop_figures(d: dict, schedule, disturbances, voltage_limit_v: float)
             continue
         h_at = [s["setpoint_m"] for s in segs if s["t0"] <= t0] or [math.nan]
         h = h_at[-1]
-        pre = (t >= t0 - 0.5) & (t < t0)
+        seg0 = max([s["t0"] for s in segs if s["t0"] <= t0] or [0.0])
+        # "before": the 0.5 s before the window, within the same setpoint's segment
+        pre = (t >= max(t0 - 0.5, seg0)) & (t < t0)
         err = np.abs(tip[sel] - h)
         after = t >= t1
         band = BAND_FRACTION * abs(h)
