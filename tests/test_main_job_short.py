@@ -46,12 +46,17 @@ def test_short_main_job_status_and_report(tmp_path, ros_env):
         reasons.append("outside the 2 % band")
     if not ident["success"]:
         reasons.append("did not converge")
-    if reasons or "wandered" in p.stderr:
+    if not json.loads((run / "diagnosis.json").read_text()).get("verdict"):
+        reasons.append("the diagnosis did not run through")
+    if reasons:
         assert p.returncode == 1
         for r in reasons:
             assert r in p.stderr
+    elif p.returncode == 1:
+        # the one other reason: a fit that wandered to absurd parameters
+        assert "identification wandered" in p.stderr, p.stderr[-2000:]
     else:
-        assert p.returncode == 0, p.stderr[-2000:]
+        assert p.returncode == 0 and "FAILED" not in p.stderr
     # the report is written, with the plot and the truth beside the findings
     report = (run / "report.md").read_text()
     assert (run / "closed_loop.png").stat().st_size > 10_000
