@@ -36,7 +36,7 @@ def test_overshoot_is_reported_beside_the_band_entry():
     assert seg["overshoot_pct"] > 10
     assert seg["settled_s"] > seg["enter_band_s"]          # first entry is not settling
     line = main_report.summary_lines(f)[0]
-    assert f"overshoot {peak:.1f} %" in line and "settled" in line
+    assert f"overshoot {peak:.1f} %" in line and "in the band from then" in line
 
 
 def test_lost_actuator_fails_the_end_and_pins_the_limit():

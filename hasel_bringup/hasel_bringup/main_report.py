@@ -164,7 +164,7 @@ def summary_lines(f: dict) -> list:
         else:
             txt += (f"first in the 2 % band after {_s(s['enter_band_s'])}, overshoot "
                     f"{s['overshoot_pct']:.1f} % of the step, ")
-        txt += ("settled (stays in the band) after "
+        txt += ("in the band from then to the segment's end (disturbances included) after "
                 f"{s['settled_s']:.2f} s" if not math.isnan(s["settled_s"])
                 else "NOT settled in the band at the segment's end")
         txt += f"; tip at the segment's end {s['end_m'] * 100:.3f} cm"
