@@ -163,7 +163,6 @@ def fmt_params(params: dict) -> str:
 
 def run_record(label, data, assumed, free, figures, t_all):
     from hasel_diagnosis.peano_fit import diagnose_peano
-    from hasel_identification.metrics import nrmse_fit_pct
     from hasel_model.peano import PeanoParameters
 
     print(f"\n=== {label} record: {data.voltage_v.size} samples at {RATE_HZ:g} Hz, "
@@ -209,7 +208,6 @@ def run_record(label, data, assumed, free, figures, t_all):
           f"{time.perf_counter() - t_all:.1f} s (loaded shared machine: indicative only)")
     if figures:
         plot_record(figures, label, data, pub, base, ext, out)
-    _ = nrmse_fit_pct
     return {"published": pub, "out": out}
 
 
@@ -244,7 +242,8 @@ def plot_record(folder, label, data, pub, base, ext, out):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", default=None, help="folder of the fetched MadhavL/PH-HASEL-Python (holds Data/)")
+    ap.add_argument("--data", default=None,
+                    help="folder of the fetched MadhavL/PH-HASEL-Python (holds Data/)")
     ap.add_argument("--figures", default=None, help="write real_*.png validation plots into this folder")
     ap.add_argument("--skip-chirp", action="store_true", help="only the step record")
     args = ap.parse_args(argv)

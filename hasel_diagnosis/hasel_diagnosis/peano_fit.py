@@ -14,6 +14,8 @@ Candidates (``PEANO_CANDIDATES``), with ranges in the family's own coordinates
 * ``sensor_averaging`` (output): the recorded position is the trailing mean of
   the true one over ``window_s`` (a laser sensor's internal averaging);
 * ``sensor_offset`` (output): a constant offset ``offset_m`` of the reading;
+  (both applied by the catalogue's stages, :mod:`hasel_diagnosis.catalogue`; the
+  ranges here are the family's);
 * ``retention`` (PH, electrical): a C_r || R_r branch in series with C(q), the
   charge retained after the voltage falls (incomplete return);
 * ``creep`` (PH, mechanical): a viscoelastic Maxwell branch K_c, tau_c on q.
@@ -31,6 +33,7 @@ from scipy.optimize import least_squares
 
 from hasel_model.peano import PeanoParameters
 
+from .catalogue import CATALOGUE
 from .fit import FitResult, _aic_bic, nrmse_fit_pct
 from .peano_reduced import PeanoReducedSimulator
 from .rank import rank
@@ -74,30 +77,6 @@ PEANO_CANDIDATES = {
                      Spec("tau_c", "s", (0.05, 200.0), (1.0, 10.0),
                           doc="relaxation time of the Maxwell branch"))),
 }
-
-
-def moving_average(y, n: int) -> np.ndarray:
-    """Trailing mean of the last ``n`` samples (the first sample held before the start)."""
-    y = np.asarray(y, float)
-    n = max(1, int(n))
-    c = np.cumsum(np.concatenate([np.full(n, y[0]), y]))
-    return (c[n:] - c[:-n]) / n
-
-
-def apply_window(y, dt_s: float, window_s: float) -> np.ndarray:
-    """Trailing average over ``window_s``: whole samples plus a fractional weight on the
-    oldest one, so that the output is continuous in window_s (smooth for the fit)."""
-    w = window_s / dt_s
-    n = int(np.floor(w))
-    frac = w - n
-    if n < 1:
-        return np.asarray(y, float).copy()
-    s_n = moving_average(y, n) * n
-    if frac <= 0.0:
-        return s_n / n
-    y = np.asarray(y, float)
-    older = np.concatenate([np.full(n, y[0]), y])[: y.size]  # y[j - n]
-    return (s_n + frac * older) / w
 
 
 @dataclass
@@ -160,10 +139,9 @@ class PeanoCandidateModel:
         d = self.data
         sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None)
         y = sim.run(d.dt_s, d.voltage_v[: n or d.voltage_v.size])
-        if self.candidate == "sensor_averaging":
-            y = apply_window(y, d.dt_s, e["sensor_averaging.window_s"])
-        elif self.candidate == "sensor_offset":
-            y = y + e["sensor_offset.offset_m"]
+        if self.kind == "output":   # the catalogue's measurement-chain stage (one home)
+            stage = CATALOGUE[self.candidate](**{k.split(".", 1)[1]: v for k, v in e.items()})
+            y = stage.apply(d.t_s[: y.size], y)
         return y
 
     # transforms between values and the optimiser's coordinates
@@ -177,10 +155,9 @@ class PeanoCandidateModel:
 
     def to_z(self, values):
         z = []
-        for v, (i, nm) in zip(values, enumerate(self.names), strict=True):
+        for i, v in enumerate(values):
             s = self.specs[i - len(self.free)] if i >= len(self.free) else None
             z.append(v / _lin(s) if (s and s.signed) else np.log(v))
-        del nm
         return np.array(z)
 
     def from_z(self, z):
