@@ -1,0 +1,52 @@
+"""The diagnosis names a hidden measurement-chain or retention effect on synthetic
+Peano-HASEL records, and names nothing on null records (issue 16, Tests).
+
+Records from tests/peano_records.py (a truth plant written independently of
+hasel_model and hasel_diagnosis; base k, eps_r, b drawn within +-15 % of the
+published stack, never the diagnosis's own start, which is the published set;
+effect magnitudes drawn in the generator's realistic ranges). Seeds: numpy
+default_rng(1616).integers(1 << 30), drawn in order, one per case, none left out.
+Needs the Peano family of hasel_model (branch "model"): skipped without it.
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from peano_records import EFFECTS, generate
+
+peano = pytest.importorskip("hasel_model.peano")
+
+CASES = [("sensor_averaging", 0), ("sensor_offset", 1), ("retention", 2), (None, 3), (None, 4)]
+SEEDS = [int(s) for s in np.random.default_rng(1616).integers(1 << 30, size=len(CASES))]
+
+
+def _diagnose(d):
+    from hasel_diagnosis.peano_fit import PeanoData, diagnose_peano
+
+    n = d["y_m"].size
+    i = np.arange(n)
+    split = int(round(2 * n / 3))
+    data = PeanoData(float(d["t_s"][1] - d["t_s"][0]), d["voltage_v"], d["y_m"], (i >= 60) & (i < split),
+                     i >= split, "synthetic")
+    return diagnose_peano(data, peano.PeanoParameters.published(), max_nfev=20)
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("kind,case", CASES)
+def test_peano_hidden_effect_is_named_or_nothing(kind, case):
+    d = generate(kind, seed=SEEDS[case])
+    for k, v in d["effect"].items():
+        lo, hi = EFFECTS[kind][k]
+        assert lo <= abs(v) <= hi
+    out = _diagnose(d)
+    if kind is None:
+        assert out["cause"] is None, out["verdict"]
+        return
+    assert out["cause"] == kind, (d["effect"], out["verdict"])
+    assert out["fit_extended_pct"] > out["fit_baseline_pct"]
+    fitted = out["results"][kind].params
+    for k, v in d["effect"].items():           # the fitted magnitude is the hidden one's order
+        assert 0.5 * abs(v) <= abs(fitted[f"{kind}.{k}"]) <= 2.0 * abs(v), (k, v, fitted)
