@@ -104,8 +104,9 @@ def chirp_data(data_dir):
             if up.size > 2:
                 f = RATE_HZ / np.diff(up)
                 fast = up[1:][f > CHIRP_F_MAX_HZ]
-                if fast.size:
-                    good[fast[0]:] = False
+                if fast.size:                    # up to the end of the chirp; the rest after it stays
+                    end = int(np.flatnonzero(ub > 0.5 * np.percentile(ub, 5))[-1]) + 1
+                    good[fast[0]:end] = False
         if b > 0:
             uu.append(np.zeros(gap))
             yy.append(np.full(gap, np.nan))
