@@ -45,6 +45,10 @@ from .residuals import diagnose_residual
 BASE_BOUNDS = {"k": (5.0, 5000.0), "eps_r": (1.0, 30.0), "b": (1e-7, 1.0), "r": (1e3, 1e9),
                "m": (0.02, 1.0)}
 BASE_FREE = ("k", "eps_r", "b", "r")
+#: integration step of the fits, s: below 2 / omega of the zipping limits' barrier
+#: (omega h = 1.5 for the published stack; the validation fit moves by < 0.05 pp
+#: against 1 ms on the measured step record).
+FIT_STEP_S = 2e-3
 #: series resistance of the "fast circuit" start of the candidates' second base start.
 DYNAMIC_RESET_R_OHM = 1e5
 
@@ -70,7 +74,7 @@ PEANO_CANDIDATES = {
                                       doc="reading of the sensor with the stack at rest"),)),
     "retention": ("ph", (Spec("C_r", "F", (1e-10, 1e-5), (1e-8, 1e-7),
                               doc="retention capacitance in series with C(q) (C is 0.3-6 nF)"),
-                         Spec("R_r", "ohm", (1e6, 1e13), (1e9, 1e10),
+                         Spec("R_r", "ohm", (1e6, 1e13), (3e8, 1e10),
                               doc="bleed resistance of the retained charge"))),
     "creep": ("ph", (Spec("K_c", "N/m", (1.0, 1e4), (30.0, 300.0),
                           doc="stiffness of the Maxwell branch on q"),
@@ -137,7 +141,7 @@ class PeanoCandidateModel:
         b, e = self.split(values)
         P = self.base.replace(**b)
         d = self.data
-        sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None)
+        sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None, h_s=FIT_STEP_S)
         y = sim.run(d.dt_s, d.voltage_v[: n or d.voltage_v.size])
         if self.kind == "output":   # the catalogue's measurement-chain stage (one home)
             stage = CATALOGUE[self.candidate](**{k.split(".", 1)[1]: v for k, v in e.items()})
@@ -174,7 +178,7 @@ def _lin(spec) -> float:
 
 
 def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = None,
-              free=BASE_FREE, start: dict | None = None, max_nfev: int = 25,
+              free=BASE_FREE, start: dict | None = None, max_nfev: int = 15,
               starts_ext=None, scan_nfev: int = 3, base_starts=None) -> FitResult:
     """Fit the free base parameters (and the candidate's) on the estimation samples.
 
@@ -215,7 +219,9 @@ def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = No
     if model.specs:
         # every point of the candidate's grid gets a short joint fit (the base parameters
         # have bent to absorb the effect, so a scan with them held picks the wrong point)
-        grid = starts_ext or list(itertools.product(*[s.starts for s in model.specs]))
+        # the i-th start of every parameter together (not their product: fits are dear)
+        n_st = max(len(s.starts) for s in model.specs)
+        grid = starts_ext or [tuple(s.starts[i % len(s.starts)] for s in model.specs) for i in range(n_st)]
         xbs = [xb] + [[float(bs.get(f, v)) for f, v in zip(model.free, xb, strict=True)]
                       for bs in (base_starts or ())]
         sol = None
@@ -257,7 +263,7 @@ def noise_rms(y, mask=None) -> float:
 
 
 def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free=BASE_FREE,
-                   max_nfev: int = 25, progress=None) -> dict:
+                   max_nfev: int = 15, baseline_nfev: int = 25, progress=None) -> dict:
     """Baseline, every candidate, ranking; the same summary keys as :func:`hasel_diagnosis.diagnose.run`."""
     import time
 
@@ -267,7 +273,7 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
         if nm not in PEANO_CANDIDATES:
             raise KeyError(f"unknown Peano candidate {nm!r}; candidates: {sorted(PEANO_CANDIDATES)}")
     t0 = time.perf_counter()
-    basefit = fit_peano(data, base, None, free=free, max_nfev=max_nfev)
+    basefit = fit_peano(data, base, None, free=free, max_nfev=baseline_nfev)
     times = {"baseline": time.perf_counter() - t0}
     say(f"baseline: validation fit {basefit.fit_validation_pct:.2f} %")
     sigma = noise_rms(data.y_m, data.est | data.val)

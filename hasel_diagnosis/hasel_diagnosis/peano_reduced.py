@@ -39,7 +39,9 @@ except ImportError:  # pragma: no cover
         return lambda f: f
 
 
-@njit(cache=True)
+# not cached: numba's cache of a function is keyed on its own file only, and this one
+# inlines hasel_model.peano.kernel.geo; a cached copy would outlive a change of geo.
+@njit(cache=False)
 def _run(u, n_sub, h, P, E, T, q0, out):
     """out[j] = q at sample j (u[j] held over [t_j, t_j+1))."""
     m, grav, k, b, r, k_lim, q_max = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
