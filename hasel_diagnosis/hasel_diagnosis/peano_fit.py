@@ -272,8 +272,15 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     for nm in names:
         if nm not in PEANO_CANDIDATES:
             raise KeyError(f"unknown Peano candidate {nm!r}; candidates: {sorted(PEANO_CANDIDATES)}")
+    # The baseline gets the same two base starts as every candidate (the given base and
+    # its dynamics reset, see below), so that a candidate's gain is never the gain of a
+    # better start.
+    reset = {"b": base.b, "r": DYNAMIC_RESET_R_OHM}
     t0 = time.perf_counter()
     basefit = fit_peano(data, base, None, free=free, max_nfev=baseline_nfev)
+    b2 = fit_peano(data, base, None, free=free, start=reset, max_nfev=baseline_nfev)
+    if b2.sse_est < basefit.sse_est:
+        basefit = b2
     times = {"baseline": time.perf_counter() - t0}
     say(f"baseline: validation fit {basefit.fit_validation_pct:.2f} %")
     sigma = noise_rms(data.y_m, data.est | data.val)
@@ -286,7 +293,6 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     # (on the measured step: r 1e7 ohm, r C ~ 60 ms, and an overdamped b), and from there
     # the true cause does not fit (docs/real_data.md). Reset: the nominal b and a fast
     # circuit (r = DYNAMIC_RESET_R_OHM, r C < 1 ms).
-    reset = {"b": base.b, "r": DYNAMIC_RESET_R_OHM}
     results = {}
     for nm in names:
         t1 = time.perf_counter()
@@ -299,6 +305,24 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     floor = 100.0 * (1.0 - sigma * np.sqrt(yv.size) / spread) if spread > 0 else float("nan")
     white = bool(diag_before["whiteness"]["white"])
     decision = rank(basefit, results, white, noise_floor_pct=floor)
+    # A candidate may have found a better minimum of the base parameters, not a better
+    # model: refit the baseline from the best plausible candidate's base parameters and
+    # rank again against the better baseline (as hasel_diagnosis.diagnose does).
+    refits = []
+    for nm in decision["plausible"][:1]:
+        t1 = time.perf_counter()
+        b3 = fit_peano(data, base, None, free=free, max_nfev=max_nfev,
+                       start={f: results[nm].params[f] for f in free})
+        times["baseline_refit"] = time.perf_counter() - t1
+        refits.append({"from": nm, "sse_est": b3.sse_est, "kept": b3.sse_est < basefit.sse_est})
+        if b3.sse_est < basefit.sse_est:
+            basefit = b3
+            say(f"baseline refitted from {nm}'s base parameters: validation fit "
+                f"{basefit.fit_validation_pct:.2f} %; ranking again")
+            diag_before = diagnose_residual(data.t_s[val], data.voltage_v[val], data.y_m[val],
+                                            basefit.y_sim[val], noise_rms_m=sigma)
+            white = bool(diag_before["whiteness"]["white"])
+            decision = rank(basefit, results, white, noise_floor_pct=floor)
     best = decision["cause"] or (decision["ranking"][0] if decision["ranking"] else None)
     ext = results[best] if best else basefit
     diag_after = diagnose_residual(data.t_s[val], data.voltage_v[val], data.y_m[val],
@@ -319,7 +343,7 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
         "residual_white_before": white,
         "residual_white_after": bool(diag_after["whiteness"]["white"]) if decision["cause"] else white,
         "diag_before": diag_before, "diag_after": diag_after, "noise_rms_m": sigma,
-        "noise_floor_fit_pct": floor, "times_s": times,
+        "noise_floor_fit_pct": floor, "times_s": times, "baseline_refits": refits,
     }
 
 
