@@ -102,6 +102,9 @@ class HaselParameters:
     g: float
     reading: str = "custom"
 
+    #: the actuator family these parameters describe (hasel_model.families)
+    family = "curling"
+
     def __post_init__(self):
         if not isinstance(self.n, (int, np.integer)) or isinstance(self.n, bool) or self.n < 1:
             raise ParameterError(f"n (number of subsystems) must be an integer >= 1, got {self.n!r}")
@@ -149,6 +152,14 @@ class HaselParameters:
     def inertia(self) -> np.ndarray:
         """Diagonal of M: each link a uniform rod about its base, m*l^2/3 (kg*m^2)."""
         return self.values["m"] * self.link_length ** 2 / 3.0
+
+    @property
+    def gravity_weights(self) -> np.ndarray:
+        """c_k = g l_k (m_k / 2 + sum_{i>k} m_i) of H_g = sum_k c_k (1 - cos phi_k), J:
+        link k's centre of mass and every link beyond it rise with phi_k (docs/model.md)."""
+        m = self.values["m"]
+        beyond = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])
+        return self.g * self.link_length * (0.5 * m + beyond)
 
     # ---------------------------------------------------------- constructors
     @classmethod
@@ -220,6 +231,10 @@ class HaselParameters:
             raise ParameterError(f"parameters must be a mapping, got {type(data).__name__}")
         d = dict(data)
         d.pop("units", None)
+        family = d.pop("family", "curling")
+        if family != "curling":
+            raise ParameterError(f"HaselParameters hold the curling family; this file is "
+                                 f"family: {family!r} (read it with hasel_model.load_parameters)")
         n = d.pop("n", None)
         if n is None:
             raise ParameterError("parameter file lacks 'n' (number of subsystems)")
@@ -234,7 +249,7 @@ class HaselParameters:
         """Write the parameters to a YAML file (SI units, listed under ``units``)."""
         import yaml
 
-        d = self.to_dict()
+        d = {"family": "curling", **self.to_dict()}
         d["units"] = {k: v[0] for k, v in PER_SUBSYSTEM.items()}
         d["units"].update({k: v[0] for k, v in SCALARS.items()})
         Path(path).write_text(yaml.safe_dump(d, sort_keys=False))
