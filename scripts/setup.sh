@@ -18,7 +18,7 @@ BUILD="$VENV/build/hasel_interfaces"
 BASE_PYTHON="${HASEL_PYTHON:-python3.11}"
 # Python packages of the repo, in install order (those that exist are installed).
 PACKAGES=(hasel_model hasel_driver hasel_control hasel_estimation hasel_sim
-          hasel_bringup hasel_identification hasel_diagnosis)
+          hasel_bringup hasel_identification hasel_diagnosis hasel_batch)
 
 STEP="start"
 T0=$SECONDS
