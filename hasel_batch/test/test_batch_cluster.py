@@ -7,17 +7,20 @@ import sys
 import time
 
 import pytest
+from test_batch_local import SETTINGS, check_table
 
 from hasel_batch.batch import run_batch
 from hasel_batch.executor import map_tasks
-
-from test_batch_local import SETTINGS, check_table
 
 pytestmark = pytest.mark.timeout(600)
 
 
 def _spawn(args, log):
-    env = dict(os.environ, DASK_DISTRIBUTED__LOGGING__DISTRIBUTED="warning")
+    # the scheduler and workers need the client's environment (dask's rule): here also this
+    # folder, whose test functions the tasks run
+    here = os.path.dirname(os.path.abspath(__file__))
+    path = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH", "")) if p)
+    env = dict(os.environ, PYTHONPATH=path, DASK_DISTRIBUTED__LOGGING__DISTRIBUTED="warning")
     return subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT, env=env)
 
 
@@ -64,6 +67,7 @@ def _pid(_x, inner_workers=1):
 
 def test_batch_through_a_scheduler_on_loopback(loopback_cluster, archive, tmp_path):
     outs = map_tasks(_pid, range(4), scheduler=loopback_cluster, progress=False, pass_inner_workers=True)
+    assert all(o.ok for o in outs), outs[0].error
     pids = {o.value[0] for o in outs}
     assert len(pids) == 2 and os.getpid() not in pids          # two worker processes, not this one
     assert all(o.worker.startswith("tcp://127.0.0.1:") for o in outs)
