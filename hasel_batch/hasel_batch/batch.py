@@ -61,7 +61,7 @@ def _task(path, validate, settings, inner_workers=1):
     return run_record(path, validate, settings, inner_workers=inner_workers)
 
 
-def run_batch(archive, out_dir, settings: Settings = Settings(), scheduler: str | None = None,
+def run_batch(archive, out_dir, settings: Settings | None = None, scheduler: str | None = None,
               n_workers: int | None = None, progress=True, force: bool = False, client=None,
               report: bool = True, inner_workers: int | None = None) -> list[dict]:
     """Run every record of ``archive`` (folder or manifest); returns the table's rows.
@@ -81,6 +81,7 @@ def run_batch(archive, out_dir, settings: Settings = Settings(), scheduler: str 
     inner_workers : int, optional
         Worker processes of each record's fits (default: the executor's rule, docs/batch.md).
     """
+    settings = Settings() if settings is None else settings
     entries = archive if isinstance(archive, list) else load_archive(archive)
     out_dir = Path(out_dir)
     (out_dir / "records").mkdir(parents=True, exist_ok=True)

@@ -151,7 +151,7 @@ def _diagnose_row(summary: dict) -> dict:
     return row
 
 
-def run_record(path, validate=(), settings: Settings = Settings(), inner_workers: int = 1) -> dict:
+def run_record(path, validate=(), settings: Settings | None = None, inner_workers: int = 1) -> dict:
     """Identify and/or diagnose one record; returns ``{"row": {...}, "detail": {...}}``.
 
     ``row`` holds the table's result columns and ``status``/``error_kind``/``error``;
@@ -161,6 +161,7 @@ def run_record(path, validate=(), settings: Settings = Settings(), inner_workers
     from hasel_identification import FitError, FitSpec, IdentificationError, identify
     from hasel_model import HaselModelError
 
+    settings = Settings() if settings is None else settings
     row = {"status": "ok", "error_kind": "", "error": ""}
     detail = {}
     try:
