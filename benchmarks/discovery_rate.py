@@ -12,6 +12,7 @@ the baseline fit alone measured in the same run.
 
     .venv/bin/python benchmarks/discovery_rate.py [--draws 2] [--nulls 4] [--duration 45]
                                                   [--base-spread 0.15]
+                                                  [--workers N | --scheduler tcp://HOST:PORT]
 
 ``--base-spread s`` also draws the truth's base parameters (K_b, b, L, gamma1,
 gamma2) per record, each a factor uniform in [1 - s, 1 + s] of the defaults, so
@@ -40,6 +41,33 @@ P0 = HaselParameters.default(n=4)
 from hasel_diagnosis.diagnose import run  # noqa: E402
 
 
+def _draw(kind, i, seed, P, base_note, duration_s, inner_workers=2):
+    """One draw: the hidden-effect record and its diagnosis (a task of the executor)."""
+    d = generate(kind, seed=seed, duration_s=duration_s, P=P)
+    rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
+    t0 = time.perf_counter()
+    s = run(rec, workers=inner_workers)["summary"]
+    d = {"effect": d["effect"], "trapped_fraction": d["trapped_fraction"]}
+    return kind, i, seed, P, base_note, duration_s, d, s, time.perf_counter() - t0
+
+
+def _run_draws(draws, a):
+    """The draws' results: in this process, one after the other (default, 2 inner workers), or
+    through hasel_batch's Dask executor (--workers N: a LocalCluster, --scheduler: a cluster whose
+    workers also have tests/ on their PYTHONPATH), as they finish."""
+    if a.workers is None and a.scheduler is None:
+        for dr in draws:
+            yield _draw(*dr)
+        return
+    from hasel_batch.executor import iter_tasks
+
+    for o in iter_tasks(_draw, draws, scheduler=a.scheduler, n_workers=a.workers, progress=False,
+                        star=True, pass_inner_workers=True):
+        if not o.ok:
+            raise RuntimeError(f"draw {draws[o.index][:3]} failed: {o.error}\n{o.traceback}")
+        yield o.value
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--draws", type=int, default=2, help="draws per effect kind")
@@ -49,6 +77,11 @@ def main():
     ap.add_argument("--kinds", nargs="*", default=list(EFFECTS))
     ap.add_argument("--base-spread", type=float, default=0.0,
                     help="relative spread of the truth's base parameters (default 0)")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="run the draws through hasel_batch's Dask executor on a LocalCluster of N "
+                         "workers (default: one after the other in this process)")
+    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="run the draws on an existing Dask cluster (docs/batch.md)")
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     # -- performance: 60 s at 1 kHz
@@ -65,18 +98,16 @@ def main():
               "trapped": 0, "trapped_correct": 0}
     per_kind = {}
     cases = [(k, i) for k in a.kinds for i in range(a.draws)] + [(None, i) for i in range(a.nulls)]
-    for kind, i in cases:
+    draws = []
+    for kind, i in cases:     # every draw's randomness first, in the order of the serial loop
         seed = int(rng.integers(1 << 30))
         P, base_note = None, ""
         if a.base_spread > 0:
             f = {k: float(rng.uniform(1 - a.base_spread, 1 + a.base_spread)) for k in BASE_FREE}
             P = P0.replace(**{k: float(P0.values[k][0]) * v for k, v in f.items()})
             base_note = " base x" + "/".join(f"{v:.2f}" for v in f.values())
-        d = generate(kind, seed=seed, duration_s=a.duration, P=P)
-        rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
-        t0 = time.perf_counter()
-        s = run(rec, workers=2)["summary"]
-        dt = time.perf_counter() - t0
+        draws.append((kind, i, seed, P, base_note, a.duration))
+    for kind, _i, seed, _P, base_note, _dur, d, s, dt in _run_draws(draws, a):
         cause = s["cause"]
         if kind is None:
             counts["nulls"] += 1
