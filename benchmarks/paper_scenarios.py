@@ -17,6 +17,11 @@ Scenarios (default reading ``gamma1_percent``, n = 4):
 4. A setpoint sequence up to the largest reachable tip, and +-10 % parameter errors.
 
 Usage: .venv/bin/python benchmarks/paper_scenarios.py [--quick] [--full] [--jobs N]
+                                                      [--workers N | --scheduler tcp://HOST:PORT]
+
+The runs go to a local process pool of --jobs processes (default); with --workers N they go
+through hasel_batch's Dask executor on a LocalCluster of N workers, with --scheduler to an
+existing Dask cluster (docs/batch.md), so a wider sweep is one command on a cluster.
 """
 from __future__ import annotations
 
@@ -154,11 +159,28 @@ def eig_table(period_list):
     return rows
 
 
+def _run_jobs(jobs, args):
+    """Each job's result as it finishes: a local Pool (default) or hasel_batch's Dask executor."""
+    if args.workers is None and args.scheduler is None:
+        with Pool(args.jobs) as pool:
+            yield from pool.imap_unordered(run_job, jobs)
+        return
+    from hasel_batch.executor import iter_tasks
+
+    for o in iter_tasks(run_job, jobs, scheduler=args.scheduler, n_workers=args.workers, progress=False,
+                        labels=[j["name"].replace(" ", "_") for j in jobs]):
+        yield o.value if o.ok else {"name": jobs[o.index]["name"], "failed": o.error}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="short horizons (smoke run)")
     ap.add_argument("--full", action="store_true", help="also Fig. 7 with the law at 0.1 ms")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--workers", type=int, default=None,
+                    help="run through hasel_batch's Dask executor on a LocalCluster of N workers")
+    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="run through hasel_batch's Dask executor on an existing cluster")
     ap.add_argument("--resume", action="store_true",
                     help="reuse runs stored in out/paper_scenarios_runs.json by an earlier run")
     args = ap.parse_args()
@@ -212,11 +234,18 @@ def main():
         results = {k: v for k, v in json.loads(runs_file.read_text()).items() if "failed" not in v}
         jobs = [j for j in jobs if j["name"] not in results]
         print(f"resuming: {len(results)} runs reused, {len(jobs)} to run", flush=True)
-    with Pool(args.jobs) as pool:
-        for r in pool.imap_unordered(run_job, jobs):
-            results[r["name"]] = r
+    failed = []
+    for r in _run_jobs(jobs, args):
+        results[r["name"]] = r
+        if "failed" in r:
+            failed.append(r)
+            print(f"  FAILED {r['name']:<36s} {r['failed']}", flush=True)
+        else:
             print(f"  done {r['name']:<38s} wall {r['wall_s']:6.1f} s", flush=True)
-            runs_file.write_text(json.dumps(results))
+        runs_file.write_text(json.dumps(results))
+    if failed:
+        sys.exit(f"{len(failed)} run(s) failed (kept out of {runs_file.name}'s reuse; --resume "
+                 f"runs them again): {', '.join(r['name'] for r in failed)}")
     eig = eig_table([1e-3, 2e-3])
     u_star, u_hold = d_u_holding_voltage(m, DU[0])
     report = build_report(results, kbs, eig, u_star, u_hold, hmax, args)
