@@ -152,7 +152,8 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None,
 
     The LocalCluster has ``n_workers`` processes (default: the cores of this
     machine) of ``threads_per_worker`` threads, non-daemonic so that tasks may
-    start their own worker processes, and no dashboard.
+    start their own worker processes; it and its HTTP status server (a random
+    port) listen on 127.0.0.1 only.
     """
     import dask
     from distributed import Client, LocalCluster
@@ -177,7 +178,8 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None,
     with dask.config.set({"distributed.worker.daemon": False,
                           "distributed.logging.distributed": "error" if quiet else "info"}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
-                               dashboard_address=None, host="127.0.0.1", silence_logs=40 if quiet else 20)
+                               dashboard_address="127.0.0.1:0", host="127.0.0.1",
+                               silence_logs=40 if quiet else 20)
         client = Client(cluster)
         try:
             yield client

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import time
 
+import psutil
 import pytest
 from test_batch_local import SETTINGS, check_table
 
@@ -30,7 +31,8 @@ def loopback_cluster(tmp_path):
     sched_file = tmp_path / "scheduler.json"
     log = open(tmp_path / "cluster.log", "w")
     procs = [_spawn(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-                     "--no-dashboard", "--scheduler-file", str(sched_file)], log)]
+                     "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                     "--scheduler-file", str(sched_file)], log)]
     try:
         deadline = time.monotonic() + 60
         while not sched_file.exists():
@@ -43,11 +45,20 @@ def loopback_cluster(tmp_path):
         for i in range(2):
             procs.append(_spawn(["distributed.cli.dask_worker", address, "--host", "127.0.0.1",
                                  "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                                 "--dashboard-address", "127.0.0.1:0",
                                  "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")], log))
         from distributed import Client
 
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=90)
+        # every socket the cluster listens on is on loopback
+        listening = []
+        for p in procs:
+            proc = psutil.Process(p.pid)
+            for q in [proc, *proc.children(recursive=True)]:
+                listening += [c.laddr.ip for c in q.net_connections(kind="inet")
+                              if c.status == psutil.CONN_LISTEN]
+        assert len(listening) >= 3 and set(listening) == {"127.0.0.1"}, listening
         yield address
     finally:
         for p in reversed(procs):

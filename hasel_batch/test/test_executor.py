@@ -71,3 +71,18 @@ def test_executor_argument_errors():
     with pytest.raises(ExecutorError):
         with open_client(n_workers=0):
             pass
+
+
+def test_hasel_batch_imports_no_rclpy():
+    """Pure Python: no module of hasel_batch pulls in rclpy or the ROS message packages."""
+    import subprocess
+    import sys
+
+    code = ("import sys, importlib, pkgutil, hasel_batch\n"
+            "for m in pkgutil.walk_packages(hasel_batch.__path__, 'hasel_batch.'):\n"
+            "    importlib.import_module(m.name)\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'rosidl_runtime_py', 'hasel_interfaces', 'std_msgs'))\n"
+            "print(bad); sys.exit(1 if bad else 0)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
