@@ -81,7 +81,7 @@ def run_batch(archive, out_dir, settings: Settings | None = None, scheduler: str
     inner_workers : int, optional
         Worker processes of each record's fits (default: the executor's rule, docs/batch.md).
     """
-    settings = Settings() if settings is None else settings
+    settings = (Settings() if settings is None else settings).check()
     entries = archive if isinstance(archive, list) else load_archive(archive)
     out_dir = Path(out_dir)
     (out_dir / "records").mkdir(parents=True, exist_ok=True)

@@ -59,6 +59,32 @@ class Settings:
         if not (self.dt_s > 0 and self.dt_fit_s > 0):
             raise ValueError(f"dt_s and dt_fit_s must be > 0 s, got {self.dt_s}, {self.dt_fit_s}")
 
+    def check(self) -> Settings:
+        """Validate the names against the libraries (before any task runs); returns self.
+
+        Raises ValueError naming what is allowed: an unknown free parameter, an unknown
+        diagnosis candidate, a baseline YAML that is not HaselParameters.
+        """
+        from hasel_identification import FitSpec, IdentificationError
+        from hasel_model import HaselModelError
+
+        try:
+            base = _baseline(self)
+        except (HaselModelError, OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"the baseline parameters YAML cannot be read: {exc}") from exc
+        if self.mode in ("identify", "both"):
+            try:
+                FitSpec(base=base, free=list(self.free))
+            except IdentificationError as exc:
+                raise ValueError(f"free parameters {list(self.free)}: {exc}") from exc
+        if self.mode in ("diagnose", "both") and self.candidates is not None:
+            from hasel_diagnosis.catalogue import CATALOGUE
+
+            unknown = [c for c in self.candidates if c not in CATALOGUE]
+            if unknown:
+                raise ValueError(f"unknown diagnosis candidate(s) {unknown}; catalogue: {sorted(CATALOGUE)}")
+        return self
+
     def digest(self) -> str:
         """sha256 of the settings (and the library versions, whose fits they select)."""
         text = json.dumps({"settings": dataclasses.asdict(self), "versions": _versions()}, sort_keys=True)

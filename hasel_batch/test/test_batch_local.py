@@ -117,3 +117,10 @@ def test_cli_exit_codes(archive, tmp_path, capsys):
     assert cli_run([str(root), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:1",
                     "--workers", "2"]) == 2
     assert "--workers sizes the LocalCluster" in capsys.readouterr().err
+    # names are checked before any task runs (not one failure per record)
+    assert cli_run([str(root), "--out", str(tmp_path / "o"), "--mode", "diagnose",
+                    "--candidates", "leakage", "gremlins"]) == 2
+    assert "unknown diagnosis candidate(s) ['gremlins']" in capsys.readouterr().err
+    assert cli_run([str(root), "--out", str(tmp_path / "o"), "--free", "K_b,flux"]) == 2
+    assert "flux" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "results.csv").exists()
