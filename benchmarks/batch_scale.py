@@ -20,6 +20,7 @@ and the batch's wall time minus the sum of its tasks' own times, per task. Ends 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -64,7 +65,8 @@ def main():
         make_records(tmp / "archive", a.records, a.duration, a.rate, a.seed)
         entries = load_archive(tmp / "archive")
         print(f"{a.records} records of {a.duration:g} s at {a.rate:g} Hz, mode {a.mode} "
-              f"(made in {time.perf_counter() - t0:.1f} s)", flush=True)
+              f"(made in {time.perf_counter() - t0:.1f} s); {os.cpu_count()} cores, load average "
+              f"{os.getloadavg()[0]:.1f}", flush=True)
         t0 = time.perf_counter()
         direct = run_record(entries[0].path, (), settings, inner_workers=1)
         t_direct = time.perf_counter() - t0
@@ -93,6 +95,8 @@ def main():
         print(f"overhead per task against the direct run: task of {entries[0].name} in the 1-worker "
               f"batch {r1['first']:.2f} s vs direct {t_direct:.2f} s ({r1['first'] - t_direct:+.2f} s); "
               f"1-worker batch wall / N - mean task wall = {per_task_over:+.3f} s per task")
+        print(f"load average at the end {os.getloadavg()[0]:.1f} (a loaded machine shares its cores "
+              "unevenly: only a quiet machine's ratio counts)")
         print(f"throughput records/min: 1 worker {r1['rpm']:.2f}, 2 workers {res[2]['rpm']:.2f}")
         print(f"batch_speedup_2_workers: {res[2]['rpm'] / r1['rpm']:.2f}")
 
