@@ -40,9 +40,11 @@ def write_report(table: list[dict], out_dir) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
+    import matplotlib.dates as mdates
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     ok = [r for r in table if r.get("status") == "ok"]
     failed = [r for r in table if r.get("status") == "failed"]
     dups = [r for r in table if r.get("status") == "duplicate"]
@@ -75,7 +77,9 @@ def write_report(table: list[dict], out_dir) -> Path:
                     if pts:
                         ax.plot([d for d, _v in pts], [v for _d, v in pts], "o-", ms=4, label=a)
                 ax.set_title(p)
-                ax.tick_params(axis="x", labelrotation=45)
+                loc = mdates.AutoDateLocator(minticks=2, maxticks=5)
+                ax.xaxis.set_major_locator(loc)
+                ax.xaxis.set_major_formatter(mdates.ConciseDateFormatter(loc))
             axes[0][0].legend(fontsize=7, title="actuator")
             fig.tight_layout()
             fig.savefig(out_dir / "params_over_time.png", dpi=110)
