@@ -53,7 +53,7 @@ def check_table(rows, truths, out):
         assert (out / png).stat().st_size > 1000
 
 
-def test_batch_on_a_local_cluster_then_skips_unchanged_records(archive, tmp_path):
+def test_batch_on_a_local_cluster_then_skips_unchanged_records(archive, tmp_path, capsys):
     root, truths = archive
     out = tmp_path / "out"
     rows = run_batch(root, out, SETTINGS, n_workers=2, progress=False)
@@ -63,8 +63,15 @@ def test_batch_on_a_local_cluster_then_skips_unchanged_records(archive, tmp_path
     detail = json.loads((out / "records" / "A_2026-03-01_steps.json").read_text())
     assert set(detail["identification"]["parameters"]) == set(FREE)
 
-    # unchanged inputs and settings: nothing runs again, the same values come back
-    again = _by_name(run_batch(root, out, SETTINGS, n_workers=2, progress=False))
+    # unchanged inputs and settings (here through the CLI): nothing runs again, the same values
+    # come back; exit code 1 because a record failed
+    rc = cli_run([str(root), "--out", str(out), "--mode", "identify", "--free", ",".join(FREE),
+                  "--max-nfev", "30", "--workers", "2", "--quiet"])
+    assert rc == 1
+    printed = capsys.readouterr()
+    assert "5 records: 3 ok, 1 failed, 1 duplicate, 4 skipped as unchanged" in printed.out
+    assert "failed: B/2026-03-05_bad (data)" in printed.err
+    again = _by_name(json.loads((out / "results.json").read_text()))
     assert all(again[n]["reused"] for n in (*truths, "B/2026-03-05_bad"))
     assert all(again[n]["id_K_b"] == t1[n]["id_K_b"] for n in truths)
 
