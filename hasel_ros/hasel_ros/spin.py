@@ -22,8 +22,9 @@ model, the node) out of the garbage collector's generations (``gc.freeze``),
 so the periodic full collections -- measured 30-45 ms in the sim, a stall of
 tens of sensor ticks -- scan only what was created since.
 
-It then runs ``spin_once`` until the context is shut down (measured here:
-``EventsExecutor.spin()`` does not return on SIGINT or SIGTERM).
+It then runs ``spin_once`` until a stop is requested or the context is shut
+down (measured here: ``EventsExecutor.spin()`` does not return on SIGINT or
+SIGTERM).
 
 Shutdown: :func:`make_executor` installs one SIGINT/SIGTERM handler for
 both executors (the EventsExecutor replaces rclpy's own handlers with its
@@ -32,9 +33,11 @@ own). The handler does **not** shut the context down: it sets
 between two callbacks. The context stays valid until the node's ``main``
 (:func:`run`) has finished: a node can still publish on the way out (the
 controller's last 0 V command) and no callback ever runs on an invalidated
-context. That was the source of the ``[FATAL] ... publisher's context is
-invalid`` tracebacks on every Ctrl-C: the old handler shut the context down at
-once, while a timer callback of the EventsExecutor was about to publish.
+context. The old handler shut the context down at once, while a timer
+callback of the EventsExecutor could be about to publish: the
+``[FATAL] ... publisher's context is invalid`` tracebacks of issue 19 on
+Ctrl-C (tests/test_graph_controller_node.py now checks a SIGINT ends the
+controller, 500 commands a second, without any traceback).
 
 A loop that does not use :func:`spin` and only watches ``rclpy.ok()`` still
 stops: the handler also arms a fallback that shuts the context down after
