@@ -1,21 +1,12 @@
 """The output stage's ROS surface, once: the base of the driver node and the sim node.
 
-Both nodes put an :class:`~hasel_driver.safety.OutputGuard` between the voltage
-commands and what applies a voltage (the DAC, the simulated plant). This base holds
-what they share: the ``hasel/output/arm|estop|reset`` services (std_srvs/Trigger),
-the ``hasel/output/status`` publication (OutputStatus, periodic and on every change),
-the count of publishers on the command topic, and the reconfiguration of the guard's
-parameters (validated through GuardConfig, refused while armed).
-
-It lives in hasel_driver beside the safety core it wraps: the sim imports it
-(and the safety core) but nothing here imports a backend, so pymodbus stays out of
-the sim's import path (``hasel_sim/test/test_sim_imports.py`` checks that).
-
-A subclass calls :meth:`init_output_stage` once its parameters are declared and may
-override the hooks: :meth:`guard_now` (the guard's time base), :meth:`stamp_header`,
-:meth:`arm_refusal` (e.g. the DAQ link is down), :meth:`after_arm`,
-:meth:`after_estop` (e.g. write 0 V at once), :meth:`status_output_v` and
-:meth:`check_parameters` (its own run-time parameter rules).
+Both put an :class:`~hasel_driver.safety.OutputGuard` between the voltage commands and
+what applies a voltage. Shared here: the ``hasel/output/arm|estop|reset`` services, the
+``hasel/output/status`` publication, the command-publisher count, command submission and
+the guard's parameter reconfiguration (validated, refused while armed). It lives beside
+the safety core it wraps and imports no backend, so pymodbus stays out of the sim's
+import path (``hasel_sim/test/test_sim_imports.py``). A subclass calls
+:meth:`init_output_stage` after declaring its parameters and overrides the hooks.
 """
 from __future__ import annotations
 
@@ -39,13 +30,9 @@ class OutputStageNode(Node):
 
     def init_output_stage(self, guard: OutputGuard, params: dict, *,
                           count_publishers_on_status: bool = False) -> None:
-        """Create the status publisher, the three services and the parameter callback.
-
-        ``params`` is the node's live parameter dict (updated on every accepted change);
-        with ``count_publishers_on_status`` every status publication first counts the
-        command topic's publishers (else the subclass calls
-        :meth:`check_command_publishers` on its own timer).
-        """
+        """Status publisher, services, parameter callback. ``params``: the node's live
+        values; ``count_publishers_on_status``: count the command publishers before each
+        status (else the subclass calls :meth:`check_command_publishers` on a timer)."""
         self.guard = guard
         self._count_on_status = count_publishers_on_status
         self.p = params
@@ -61,9 +48,8 @@ class OutputStageNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     def quiet_on_shutdown(self, callback):
-        """``callback`` wrapped for a timer: an exception raised because the context was
-        shut down under it (Ctrl-C while it publishes) ends it quietly instead of
-        reaching the executor, which logs it as a FATAL traceback (issue 19)."""
+        """``callback`` for a timer, ending quietly when the context was shut down under
+        it (Ctrl-C while it publishes) instead of a FATAL traceback from the executor."""
         def run(*args):
             try:
                 return callback(*args)
@@ -72,35 +58,28 @@ class OutputStageNode(Node):
                     raise
         return run
 
-    # ------------------------------------------------------------ hooks
-    def guard_now(self) -> float:
-        """Time passed to the guard, s (default: the monotonic clock, as the driver)."""
+    def guard_now(self) -> float:   # the guard's time base (the driver's: monotonic)
         return time.monotonic()
 
-    def stamp_header(self, header) -> None:
-        """Fill ``header`` (stamp and frame) of a published message."""
+    def stamp_header(self, header) -> None:   # stamp and frame of a published message
         header.stamp = self.get_clock().now().to_msg()
         header.frame_id = self.p["frame_id"]
 
-    def arm_refusal(self) -> str | None:
-        """Why arming must be refused now (None: allowed)."""
+    def arm_refusal(self) -> str | None:   # why arming must be refused now (None: allowed)
         return None
 
-    def after_arm(self) -> None:
-        """Called when the output went from disarmed to armed."""
+    def after_arm(self) -> None:   # the output went from disarmed to armed
+        pass
 
-    def after_estop(self) -> None:
-        """Called after the e-stop latched (before the status is published)."""
+    def after_estop(self) -> None:   # the e-stop latched (before the status goes out)
+        pass
 
-    def status_output_v(self, status) -> float:
-        """The output voltage reported in OutputStatus (default: the guard's)."""
+    def status_output_v(self, status) -> float:   # the voltage reported in OutputStatus
         return status.output_voltage_v
 
-    def check_parameters(self, changes: dict) -> str | None:
-        """The subclass's rules for a parameter change: the reason to refuse, or None."""
+    def check_parameters(self, changes: dict) -> str | None:   # subclass rules: why refuse
         return None
 
-    # ------------------------------------------------------------ commands
     def submit_command(self, value, now_s: float):
         """Pass a received command (a number, or the exception that parsing raised) to
         the guard; log a rejection or a clamp (throttled). Returns the CommandResult."""
@@ -113,7 +92,6 @@ class OutputStageNode(Node):
             self.get_logger().warning(f"voltage command {res.reason}", throttle_duration_sec=1.0)
         return res
 
-    # ------------------------------------------------------------ services
     def _on_arm(self, _req, resp):
         refusal = self.arm_refusal()
         if refusal:
@@ -144,7 +122,6 @@ class OutputStageNode(Node):
         self.publish_status()
         return resp
 
-    # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):
         changes = {p.name: p.value for p in params}
         reason = self.check_parameters(changes)
@@ -168,7 +145,6 @@ class OutputStageNode(Node):
         self.p.update(changes)
         return SetParametersResult(successful=True)
 
-    # ------------------------------------------------------------ status
     def check_command_publishers(self) -> int:
         """Count the publishers on the command topic, log a change, tell the guard."""
         n = self.count_publishers(names.VOLTAGE_COMMAND)
@@ -202,19 +178,15 @@ class OutputStageNode(Node):
         if self._count_on_status:
             self.check_command_publishers()
         s = self.guard.status()
-        msg = OutputStatus()
+        msg = OutputStatus(
+            level=s.level, armed=s.armed, estop_latched=s.estop_latched, fault=s.fault,
+            fault_reason=s.fault_reason, requested_voltage_v=float(s.requested_voltage_v),
+            output_voltage_v=float(self.status_output_v(s)),
+            voltage_limit_v=float(s.voltage_limit_v),
+            slew_limit_v_per_s=float(s.slew_limit_v_per_s),
+            command_publishers=max(0, int(s.command_publishers)),
+            rejected_commands=int(s.rejected_commands))
         self.stamp_header(msg.header)
-        msg.level = s.level
-        msg.armed = s.armed
-        msg.estop_latched = s.estop_latched
-        msg.fault = s.fault
-        msg.fault_reason = s.fault_reason
-        msg.requested_voltage_v = float(s.requested_voltage_v)
-        msg.output_voltage_v = float(self.status_output_v(s))
-        msg.voltage_limit_v = float(s.voltage_limit_v)
-        msg.slew_limit_v_per_s = float(s.slew_limit_v_per_s)
-        msg.command_publishers = max(0, int(s.command_publishers))
-        msg.rejected_commands = int(s.rejected_commands)
         self._last_status_key = (s.armed, s.estop_latched, s.fault)
         self.log_fault_transition()
         try:
