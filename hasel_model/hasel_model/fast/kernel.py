@@ -68,6 +68,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
         return lambda f: f
 
 from ..geometry import ASIN_KNEE
+from .elements import creep, friction, friction_slope, leakage_conductance
 
 S = 5                      # state rows per subsystem
 _KNEE_V = float(np.arcsin(ASIN_KNEE))
@@ -140,9 +141,7 @@ def rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
     n = x.shape[1]
     Cr, Rr, Rleak, Kc, tauc = E[0], E[1], E[2], E[3], E[4]
     Fc, ws, mL = E[5], E[6], E[7]
-    G = 0.0
-    if Rleak > 0.0:
-        G = 1.0 / Rleak
+    G = leakage_conductance(Rleak)
     # gravity torque on joint i: sum over links j >= i of grav_j sin(phi_j), phi_j absolute
     acc = 0.0
     for i in range(n):
@@ -197,14 +196,8 @@ def rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
         gth = B[11, i] * th + out[3, i] - hv2 * C_th
         glp = 0.5 * B[10, i] * (lp - B[1, i]) - hv2 * C_lp
         w = p / B[17, i]
-        dp = -gth - d * glp - B[12, i] * w + du
-        if Kc > 0.0:
-            dp -= Kc * z
-            dz = w - z / tauc
-        else:
-            dz = 0.0
-        if Fc > 0.0:
-            dp -= Fc * math.tanh(w / ws)
+        fz, dz = creep(w, z, Kc, tauc)
+        dp = -gth - d * glp - B[12, i] * w + du - fz - friction(w, Fc, ws)
         out[0, i] = w
         out[1, i] = dp
         out[2, i] = Vn - rL * iL
@@ -254,9 +247,8 @@ def rhs_quasistatic(y, U, du, B, E, g_tip, CT, LPT, DLT, out, aux):
             else:
                 w = tau / (b + Fc / ws)
             for _ in range(30):
-                tn = math.tanh(w / ws)
-                res = b * w + Fc * tn - tau
-                step = res / (b + Fc * (1.0 - tn * tn) / ws)
+                res = b * w + friction(w, Fc, ws) - tau
+                step = res / (b + friction_slope(w, Fc, ws))
                 w -= step
                 if abs(step) <= 1e-13 * (abs(w) + 1e-12):
                     break

@@ -12,13 +12,7 @@ import math
 
 import numpy as np
 
-try:  # pragma: no cover - exercised where numba is installed
-    from numba import njit
-except ImportError:  # pragma: no cover
-    def njit(*args, **kwargs):
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
+from ..fast.elements import creep, friction, leakage_conductance, njit
 
 STATE_ROWS = ("q", "p", "Q", "retention_xi", "creep_z")
 S = len(STATE_ROWS)
@@ -77,17 +71,9 @@ def rhs(x, U, du, P, E, T, out):
     eQ = V + Vr
     lim = P[5] * (min(q, 0.0) + max(q - P[6], 0.0))
     dHq = P[2] * q + mt * P[1] - 0.5 * V * V * Cq + lim
-    dp = -dHq - P[3] / (qa * qa) * w + du
-    if Kc > 0.0:
-        dp -= Kc * z
-        out[4] = w - z / tauc
-    else:
-        out[4] = 0.0
-    if Fc > 0.0:
-        dp -= Fc * math.tanh(w / ws)
-    dQ = (U - eQ) / P[4]
-    if Rleak > 0.0:
-        dQ -= eQ / Rleak
+    fz, out[4] = creep(w, z, Kc, tauc)
+    dp = -dHq - P[3] / (qa * qa) * w + du - fz - friction(w, Fc, ws)
+    dQ = (U - eQ) / P[4] - leakage_conductance(Rleak) * eQ
     out[0] = w
     out[1] = dp
     out[2] = dQ
