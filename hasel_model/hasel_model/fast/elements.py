@@ -5,6 +5,10 @@ family's own mechanical coordinate (curling: a joint angle and its rate; Peano: 
 stack's contraction and its rate). Absent elements (zero parameters) contribute 0.
 The catalogue's PH elements (hasel_diagnosis/catalogue) write the same laws as
 entries of J - R; tests compare the kernels with them.
+
+Note: numba's on-disk cache of a kernel does not notice a change of a function it
+calls from another module. After editing a law here, delete the ``__pycache__``
+folders of ``hasel_model/fast`` and ``hasel_model/peano`` so the kernels recompile.
 """
 from __future__ import annotations
 
