@@ -19,7 +19,7 @@ hasel_sim:
     max_catchup_ticks: 20               # paced modes: a late timer callback runs at most this many due ticks at once (more: skipped, counted, logged)
     status_rate_hz: 20.0                # OutputStatus rate (sim time), Hz; also on every change
     integrator: fast                    # plant integrator: fast (compiled) | dg (discrete gradient); extensions force dg
-    refit_rtol: 0.01                    # integrator refit tolerance (FittedDiscreteGradient); 1e-2 ~halves the cost
+    refit_rtol: 1.0e-06                 # 'dg' plants: refit tolerance (FittedDiscreteGradient fit_rtol)
     n_subsystems: 4                     # number of subsystems n of the model
     parameters_file: ""                 # model parameters YAML (HaselParameters.save_yaml); empty = HaselParameters.default(n)
     reading: ""                         # table reading for HaselParameters.from_table (e.g. gamma1_percent, table_literal); empty = default

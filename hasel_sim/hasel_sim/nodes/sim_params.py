@@ -55,8 +55,9 @@ PARAMETERS = {
     "integrator": ("fast", "plant integrator: 'fast' (hasel_model.fast, compiled, adaptive; "
                    "base model only) or 'dg' (structure-preserving discrete gradient, "
                    "~100x slower); a model with extensions always runs on 'dg'", None, True),
-    "refit_rtol": (1e-2, "integrator: relative change of d, C that triggers a refit of its "
-                   "matrices (hasel_model.FittedDiscreteGradient); 1e-2 about halves the cost",
+    "refit_rtol": (1e-6, "integrator ('dg' plants): relative mismatch of the fitted d, C that "
+                   "triggers a refit (hasel_model.FittedDiscreteGradient fit_rtol; 1e-6 is its "
+                   "default and what the sim always ran with, docs/model.md)",
                    (1e-9, 1.0), True),
     "n_subsystems": (4, "number of subsystems n of the model", (1, 64), True),
     "parameters_file": ("", "model parameters YAML (HaselParameters.save_yaml); empty = "
