@@ -30,7 +30,7 @@ def _diagnose(d):
     i = np.arange(n)
     split = int(round(2 * n / 3))
     data = PeanoData(float(d["t_s"][1] - d["t_s"][0]), d["voltage_v"], d["y_m"], (i >= 60) & (i < split),
-                     i >= split, "synthetic")
+                     i >= split, "synthetic", h_s=5e-4)   # the records ring at 8 Hz (FIT_STEP_S)
     return diagnose_peano(data, peano.PeanoParameters.published(), max_nfev=20)
 
 

@@ -45,10 +45,14 @@ from .residuals import diagnose_residual
 BASE_BOUNDS = {"k": (5.0, 5000.0), "eps_r": (1.0, 30.0), "b": (1e-7, 1.0), "r": (1e3, 1e9),
                "m": (0.02, 1.0)}
 BASE_FREE = ("k", "eps_r", "b", "r")
-#: integration step of the fits, s: below 2 / omega of the zipping limits' barrier
-#: (omega h = 1.5 for the published stack; the validation fit moves by < 0.05 pp
-#: against 1 ms on the measured step record).
-FIT_STEP_S = 2e-3
+#: default integration step of the fits, s (PeanoData.h_s): below 2 / omega of the
+#: zipping limits' barrier (omega h = 0.77 for the published stack). The step's error
+#: must stay below the effects sought: on a synthetic record that rings at 8 Hz with
+#: zeta ~ 0.1 the true parameters fit 97.9 % at 2 ms, 99.1 % at 1 ms, 99.6 % at 0.5 ms
+#: (the model's own fast path: 99.6 %); an integrator error that large is "explained"
+#: by a short sensor average. The measured step is averaged over 0.6 s by its sensor
+#: (1 ms and 2 ms differ by 0.03 pp there).
+FIT_STEP_S = 1e-3
 #: series resistance of the "fast circuit" start of the candidates' second base start.
 DYNAMIC_RESET_R_OHM = 1e5
 
@@ -94,6 +98,7 @@ class PeanoData:
     est: np.ndarray
     val: np.ndarray
     name: str = "record"
+    h_s: float = FIT_STEP_S
 
     def __post_init__(self):
         self.voltage_v = np.asarray(self.voltage_v, float)
@@ -141,7 +146,7 @@ class PeanoCandidateModel:
         b, e = self.split(values)
         P = self.base.replace(**b)
         d = self.data
-        sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None, h_s=FIT_STEP_S)
+        sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None, h_s=d.h_s)
         y = sim.run(d.dt_s, d.voltage_v[: n or d.voltage_v.size])
         if self.kind == "output":   # the catalogue's measurement-chain stage (one home)
             stage = CATALOGUE[self.candidate](**{k.split(".", 1)[1]: v for k, v in e.items()})
