@@ -244,7 +244,13 @@ def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = No
                         ftol=1e-6, max_nfev=max_nfev)
     nfev += sol.nfev
     values = model.from_z(sol.x)
-    ys = model.simulate(values)
+    failed = ""
+    try:
+        ys = model.simulate(values)
+    except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
+        # fitted on the estimation span, it fails beyond it: scored as a model that
+        # predicts the rest (0), never as a good one
+        ys, failed = np.zeros(data.y_m.size), f"; simulation of the whole record failed: {exc}"
     b, e = model.split(values)
     n_est = int(est.sum())
     sse = float(np.sum((ys[est] - y[est]) ** 2))
@@ -253,8 +259,8 @@ def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = No
                      fit_estimation_pct=nrmse_fit_pct(y[est], ys[est]),
                      fit_validation_pct=nrmse_fit_pct(y[data.val], ys[data.val]),
                      sse_est=sse, n_est=n_est, sse_val=float(np.sum((ys[data.val] - y[data.val]) ** 2)),
-                     k_params=len(values), aic=aic, bic=bic, nfev=nfev, success=bool(sol.success),
-                     message=str(sol.message))
+                     k_params=len(values), aic=aic, bic=bic, nfev=nfev,
+                     success=bool(sol.success) and not failed, message=str(sol.message) + failed)
 
 
 def noise_rms(y, mask=None) -> float:
@@ -335,6 +341,8 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     chosen = results[decision["cause"]] if decision["cause"] else basefit
     if decision["cause"]:
         verdict_kind = "cause"
+    elif len(decision["plausible"]) >= 2:
+        verdict_kind = "ambiguous"          # two or more pass the bars, none clearly ahead
     elif white:
         verdict_kind = "no discovery"
     else:

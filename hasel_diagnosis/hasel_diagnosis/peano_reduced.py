@@ -39,6 +39,12 @@ except ImportError:  # pragma: no cover
         return lambda f: f
 
 
+#: numerical floor of C / C_0: far below q = 0 the model's C decays exponentially and
+#: could underflow to 0 (a fit's trial parameters that bounce the load off the lower
+#: limit); the floor only acts where C < 1e-6 C_0.
+C_FLOOR = 1e-6
+
+
 # not cached: numba's cache of a function is keyed on its own file only, and this one
 # inlines hasel_model.peano.kernel.geo; a cached copy would outlive a change of geo.
 @njit(cache=False)
@@ -54,7 +60,7 @@ def _run(u, n_sub, h, P, E, T, q0, out):
         U = u[j]
         for _s in range(n_sub):
             xz, xq, qa = geo(q, P, T)
-            C = P[7] * xz + P[8]
+            C = max(P[7] * xz + P[8], C_FLOOR * P[8])
             # electrical: implicit Euler, C held. e = Q/C + (Q - xi)/Cr (node voltage)
             if Cr > 0.0:
                 # [Q', xi'] = [(U - e)/r - g e, (Q - xi)/(Cr Rr)], e = a Q - c xi
@@ -125,7 +131,10 @@ class PeanoReducedSimulator:
             raise ValueError("voltage_v must be a finite 1-D array of >= 2 samples")
         n_sub = max(1, int(math.ceil(dt_s / self.h_s - 1e-9)))
         out = np.empty(u.size)
-        _run(u, n_sub, dt_s / n_sub, self.P, self.E, self.T, self.q_rest, out)
+        try:
+            _run(u, n_sub, dt_s / n_sub, self.P, self.E, self.T, self.q_rest, out)
+        except ZeroDivisionError as exc:
+            raise FloatingPointError(f"Peano reduced simulation failed: {exc}") from exc
         if not np.all(np.isfinite(out)):
             raise FloatingPointError("Peano reduced simulation diverged")
         return out - self.q_rest
