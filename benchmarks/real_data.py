@@ -195,11 +195,10 @@ def run_record(label, data, assumed, free, figures, t_all):
         print(f"  {nm:17s} val {r.fit_validation_pct:7.2f} %  gain {s['gain_pct_points']:+6.2f} pp  "
               f"dAIC {s['delta_aic']:9.0f}  power removed {100 * s['power_reduction']:5.1f} %")
     cause = out["cause"] or "none"
-    print(f"cause: {cause}" + (f" ({out['verdict_kind']}: {', '.join(out['plausible'])} pass the bars)"
-                               if out["verdict_kind"] == "ambiguous" else
-                               f" ({out['verdict_kind']})" if not out["cause"] else ""))
-    if not out["cause"] and out["plausible"]:
-        for nm in out["plausible"]:
+    close = out["ranking"][:2] if out["verdict_kind"] == "ambiguous" else out["plausible"]
+    print(f"cause: {cause}" + (f" ({out['verdict_kind']}: {' / '.join(close)})" if not out["cause"] else ""))
+    if not out["cause"]:
+        for nm in close:
             print(f"  {nm} would fit: {fmt_params(out['results'][nm].params)}")
     if out["cause"]:
         print(f"  fitted: {fmt_params(ext.params)}")

@@ -341,8 +341,8 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     chosen = results[decision["cause"]] if decision["cause"] else basefit
     if decision["cause"]:
         verdict_kind = "cause"
-    elif len(decision["plausible"]) >= 2:
-        verdict_kind = "ambiguous"          # two or more pass the bars, none clearly ahead
+    elif decision["verdict"].startswith("Ambiguous"):
+        verdict_kind = "ambiguous"          # the best passes the bars, the runner-up is as good
     elif white:
         verdict_kind = "no discovery"
     else:
