@@ -32,6 +32,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from . import identifiability, plausibility
+from . import start as start_rules
 from .dataset import Dataset
 from .errors import DataError, FitError, ModelMismatchError, PlausibilityError
 from .evaluator import Evaluator, Problem
@@ -228,7 +229,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
              xtol: float = 1e-6, progress: Callable[[dict], None] | None = None,
              correlation_threshold: float = CORRELATION_THRESHOLD,
              freeze_steps: bool = True, family: str = plausibility.DEFAULT_FAMILY,
-             check_plausible: bool = True, whiten: bool = True) -> FitResult:
+             check_plausible: bool = True, whiten: bool = True, start: str = "auto") -> FitResult:
     """Fit the free parameters of ``spec`` to estimation datasets.
 
     Parameters
@@ -271,12 +272,41 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         (:mod:`.identifiability`), hold the directions the record does not
         determine, and fit the rest in whitened coordinates (no crawling along
         valleys). False: plain LM in z.
+    start : {'auto', 'given', 'data'}
+        'given': start at the initial guess as it is. 'data': move it along the
+        gain, time-scale and drift rules of :mod:`.start` to the candidate the
+        record fits best. 'auto' (default): 'given', and 'data' when that fails
+        (pinned on a plausibility edge, refused as a mismatch, or not
+        converged); the counts of both runs are added up.
 
     Returns
     -------
     FitResult
     """
     t_start = time.perf_counter()
+    if start == "auto":
+        kw_all = dict(validation=validation, dt_s=dt_s, workers=workers, diff_step=diff_step,
+                      max_nfev=max_nfev, ftol=ftol, xtol=xtol, progress=progress,
+                      correlation_threshold=correlation_threshold, freeze_steps=freeze_steps,
+                      family=family, check_plausible=check_plausible, whiten=whiten)
+        first = None
+        try:
+            res = identify(datasets, spec, start="given", **kw_all)
+            if res.success:
+                res.identifiability.setdefault("start", {})["policy"] = "auto: the given start"
+                return res
+            first = f"the given start did not converge ({res.message})"
+            spent = (res.nfev, res.n_simulations)
+        except ModelMismatchError as exc:
+            first = f"the given start was refused ({exc})"
+            spent = (0, 0)
+        res = identify(datasets, spec, start="data", **kw_all)
+        res.identifiability.setdefault("start", {}).update(
+            {"policy": "auto: the data start, after " + first})
+        res.nfev += spent[0]
+        res.n_simulations += spent[1]
+        res.wall_s = time.perf_counter() - t_start
+        return res
     spec = FitSpec() if spec is None else spec
     est = _check_datasets(datasets, "estimation")
     if not est:
@@ -381,6 +411,41 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             state["frozen"] = cache[key(z0)][1]
             cache.clear()                  # z0 again, on its own replayed steps
             spec_cols.clear()
+        def batch(points):
+            """Residuals of several points at once (parallel), cached like fun's."""
+            todo = [z for z in points if key(z) not in cache
+                    and not (check_plausible and plausibility.outside(spec.from_z(z), spec.free, family))]
+            if todo:
+                out = ev.residuals(todo, replay=state["frozen"])
+                for z, rz in zip(todo, out, strict=True):
+                    cache[key(z)] = (rz, state["frozen"] or ev.last_step_times[0])
+                    spec_cols[key(z)] = {}
+                    state["evaluations"] += 1
+                    report("start", z, rz)
+            return [fun(z) for z in points]
+
+        start_info = {"policy": start, "tried": 1}
+        if start == "data":
+            r_nom = fun(z0)
+            y = np.concatenate([d.tip_m[d.scored] for d in est])
+            c = start_rules.gain_factor(y, r_nom + y)
+            names_free = list(spec.free)
+            zg, gname = start_rules.gain_start(z0, c, names_free, spec.log, family)
+            pts = [zg] + start_rules.candidates(zg, "time", names_free, spec.log, family)
+            costs = [float(rz @ rz) for rz in batch(pts)]
+            best = pts[int(np.argmin(costs))] if min(costs) < float(r_nom @ r_nom) else z0
+            more = start_rules.candidates(best, "drift", names_free, spec.log, family)
+            if more:
+                mc = [float(rz @ rz) for rz in batch(more)]
+                if min(mc) < float(fun(best) @ fun(best)):
+                    best = more[int(np.argmin(mc))]
+            start_info.update({"gain_factor": c, "gain_parameter": gname, "tried": 1 + len(pts) + len(more),
+                               "start": {n: spec.from_z(best)[n] for n in spec.free},
+                               "start_cost": 0.5 * float(fun(best) @ fun(best)),
+                               "nominal_cost": 0.5 * float(r_nom @ r_nom)})
+            z0 = np.array(best, dtype=float)
+        elif start != "given":
+            raise FitError(f"start must be 'data' or 'given', got {start!r}")
         kw = dict(method=method, ftol=ftol, xtol=xtol, gtol=1e-10, x_scale=1.0)
         if method == "trf":
             kw["bounds"] = spec.z_bounds()
@@ -433,6 +498,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         else:
             final_ident["held"] = []
         final_ident["residual_autocorr"] = rho
+        final_ident["start"] = start_info
         final_ident["std_inflation"] = inflation
         all_vals = spec.from_z(z)
         fitted_params = spec.parameters(all_vals)
