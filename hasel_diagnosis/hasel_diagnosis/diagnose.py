@@ -17,8 +17,12 @@ from .fit import BASE_FREE, fit, fit_candidate, prepare
 from .rank import BASE_COMPETITOR, rank, settle
 from .residuals import describe_structure, diagnose_residual
 
-#: base parameters outside the paper's free set that the base competitor refits (rank rule 6).
+#: base parameters outside the paper's free set that the base competitor refits (rank rule 6),
+#: each within this factor of its table (or --baseline) value: the uncertainty of a circuit's
+#: stated values. Unbounded, R and r_L reproduce any leakage exactly (the divider's depth and
+#: time constant are all a tip record shows, docs/diagnosis.md), so leakage could never be named.
 CIRCUIT_FREE = ("R", "r_L")
+CIRCUIT_SPAN = 1.25
 #: relative cost of a candidate's fit (measured on 60 s records, docs/diagnosis.md).
 COST_RANK = {"slew_limit": 9, "amplifier_bandwidth": 8, "retention": 7, "creep": 6, "friction": 5,
              "tip_load": 5, "leakage": 4}
@@ -65,7 +69,8 @@ def _fit_one(args):
 
 def _refit(args):
     data, P0, start, free, nfev = args
-    return fit(data, P0, None, start=start, free=free, max_nfev=nfev)
+    spans = {f: CIRCUIT_SPAN for f in CIRCUIT_FREE if f in free and f not in start}
+    return fit(data, P0, None, start=start, free=free, max_nfev=nfev, spans=spans)
 
 
 def run(record: Record, baseline_params: HaselParameters | None = None, validation=(),

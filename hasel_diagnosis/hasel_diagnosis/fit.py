@@ -187,7 +187,7 @@ def _aic_bic(sse, n, k):
 
 def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         start: dict | None = None, free=BASE_FREE, max_nfev: int = 15,
-        n_starts: int = 1, start_ext: dict | None = None) -> FitResult:
+        n_starts: int = 1, start_ext: dict | None = None, spans: dict | None = None) -> FitResult:
     """Fit the free base parameters (and the candidate's) on the estimation part.
 
     Parameters
@@ -199,11 +199,15 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         Catalogue name, or None for the baseline.
     start : dict, optional
         Starting values by name (e.g. a baseline fit's params).
+    spans : dict, optional
+        ``{name: factor}``: that base parameter stays within [start / factor, start * factor]
+        (default BASE_SPAN).
     """
     model = CandidateModel(data, base, candidate, free)
     start = dict(start or {})
     x_base = np.array([float(start.get(f, base.values[f][0])) for f in model.free_base])
-    lo_b, hi_b = np.log(x_base / BASE_SPAN), np.log(x_base * BASE_SPAN)
+    span = np.array([float((spans or {}).get(f, BASE_SPAN)) for f in model.free_base])
+    lo_b, hi_b = np.log(x_base / span), np.log(x_base * span)
     specs = model.cls.PARAMS if model.cls else ()
     nb = len(model.free_base)
     # fit coordinates: log(value), or value / scale for signed parameters (offsets)
