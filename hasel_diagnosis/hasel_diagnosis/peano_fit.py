@@ -45,10 +45,14 @@ from .residuals import diagnose_residual
 BASE_BOUNDS = {"k": (5.0, 5000.0), "eps_r": (1.0, 30.0), "b": (1e-7, 1.0), "r": (1e3, 1e9),
                "m": (0.02, 1.0)}
 BASE_FREE = ("k", "eps_r", "b", "r")
-#: integration step of the fits, s: below 2 / omega of the zipping limits' barrier
-#: (omega h = 1.5 for the published stack; the validation fit moves by < 0.05 pp
-#: against 1 ms on the measured step record).
-FIT_STEP_S = 2e-3
+#: default integration step of the fits, s (PeanoData.h_s): below 2 / omega of the
+#: zipping limits' barrier (omega h = 0.77 for the published stack). The step's error
+#: must stay below the effects sought: on a synthetic record that rings at 8 Hz with
+#: zeta ~ 0.1 the true parameters fit 97.9 % at 2 ms, 99.1 % at 1 ms, 99.6 % at 0.5 ms
+#: (the model's own fast path: 99.6 %); an integrator error that large is "explained"
+#: by a short sensor average. The measured step is averaged over 0.6 s by its sensor
+#: (1 ms and 2 ms differ by 0.03 pp there).
+FIT_STEP_S = 1e-3
 #: series resistance of the "fast circuit" start of the candidates' second base start.
 DYNAMIC_RESET_R_OHM = 1e5
 
@@ -94,6 +98,7 @@ class PeanoData:
     est: np.ndarray
     val: np.ndarray
     name: str = "record"
+    h_s: float = FIT_STEP_S
 
     def __post_init__(self):
         self.voltage_v = np.asarray(self.voltage_v, float)
@@ -141,7 +146,7 @@ class PeanoCandidateModel:
         b, e = self.split(values)
         P = self.base.replace(**b)
         d = self.data
-        sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None, h_s=FIT_STEP_S)
+        sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None, h_s=d.h_s)
         y = sim.run(d.dt_s, d.voltage_v[: n or d.voltage_v.size])
         if self.kind == "output":   # the catalogue's measurement-chain stage (one home)
             stage = CATALOGUE[self.candidate](**{k.split(".", 1)[1]: v for k, v in e.items()})
@@ -239,7 +244,13 @@ def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = No
                         ftol=1e-6, max_nfev=max_nfev)
     nfev += sol.nfev
     values = model.from_z(sol.x)
-    ys = model.simulate(values)
+    failed = ""
+    try:
+        ys = model.simulate(values)
+    except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
+        # fitted on the estimation span, it fails beyond it: scored as a model that
+        # predicts the rest (0), never as a good one
+        ys, failed = np.zeros(data.y_m.size), f"; simulation of the whole record failed: {exc}"
     b, e = model.split(values)
     n_est = int(est.sum())
     sse = float(np.sum((ys[est] - y[est]) ** 2))
@@ -248,8 +259,8 @@ def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = No
                      fit_estimation_pct=nrmse_fit_pct(y[est], ys[est]),
                      fit_validation_pct=nrmse_fit_pct(y[data.val], ys[data.val]),
                      sse_est=sse, n_est=n_est, sse_val=float(np.sum((ys[data.val] - y[data.val]) ** 2)),
-                     k_params=len(values), aic=aic, bic=bic, nfev=nfev, success=bool(sol.success),
-                     message=str(sol.message))
+                     k_params=len(values), aic=aic, bic=bic, nfev=nfev,
+                     success=bool(sol.success) and not failed, message=str(sol.message) + failed)
 
 
 def noise_rms(y, mask=None) -> float:
@@ -330,6 +341,8 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     chosen = results[decision["cause"]] if decision["cause"] else basefit
     if decision["cause"]:
         verdict_kind = "cause"
+    elif decision["verdict"].startswith("Ambiguous"):
+        verdict_kind = "ambiguous"          # the best passes the bars, the runner-up is as good
     elif white:
         verdict_kind = "no discovery"
     else:
