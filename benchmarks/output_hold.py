@@ -1,0 +1,181 @@
+"""Benchmark: a long hold at a setpoint under plain ``ros2 run`` -- do spurious faults occur?
+
+Starts the graph as separate processes with no real-time priority, as a user's
+``ros2 run`` would (issue 19):
+
+- ``--rig sim`` (default): ``hasel_sim`` (real time, starts armed), the EKF
+  (``hasel_estimator``) and ``hasel_controller``;
+- ``--rig emulator``: ``hasel_daq_emulator`` (Modbus TCP on loopback, the model
+  plant), ``hasel_driver`` (starts disarmed: this script arms it once), the EKF
+  and the controller -- the processes ``rig.launch.py`` starts, without the recorder.
+
+It sets the tip to ``--setpoint-m``, lets ``--settle-s`` pass, then holds for
+``--seconds`` and watches the output status, the controller status and the
+measurements from a probe process. Nothing else stops the output in this run,
+so every fault is spurious. The in-run baseline is the hold's length: faults
+per minute and the fraction of the hold the controller spent outside ``running``.
+
+Prints the counts and ends with ``spurious_faults: N``.
+
+    .venv/bin/python benchmarks/output_hold.py [--rig sim|emulator] [--seconds 600]
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from ros_helpers import DomainLease, launch_executable, ros_context, ros_env  # noqa: E402
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rig", choices=["sim", "emulator"], default="sim")
+    ap.add_argument("--seconds", type=float, default=600.0, help="length of the hold, s")
+    ap.add_argument("--settle-s", type=float, default=5.0, help="time to reach the setpoint, s")
+    ap.add_argument("--setpoint-m", type=float, default=0.02)
+    args = ap.parse_args()
+    if args.seconds <= 0 or args.settle_s < 0:
+        ap.error("--seconds must be > 0 and --settle-s >= 0")
+
+    os.environ.setdefault("ROS_LOG_DIR", "/tmp/hasel-ros-log")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
+    from std_srvs.srv import Trigger
+
+    from hasel_interfaces.msg import ControllerStatus, OutputStatus, RigMeasurement
+    from hasel_interfaces.srv import SetTipPosition
+    from hasel_ros import names
+
+    lease = DomainLease()
+    env = ros_env(lease.domain_id)
+    cfg = {pkg: str(ROOT / pkg / "config" / f) for pkg, f in (
+        ("hasel_sim", "sim.yaml"), ("hasel_driver", "driver.yaml"),
+        ("hasel_estimation", "estimator.yaml"), ("hasel_control", "controller.yaml"))}
+    procs = []
+    try:
+        if args.rig == "sim":
+            procs.append(launch_executable(env, "hasel_sim", name="sim", args=[
+                "--ros-args", "--params-file", cfg["hasel_sim"]]))
+        else:
+            port = _free_port()
+            procs.append(launch_executable(env, "hasel_daq_emulator", name="emulator",
+                                           args=["--port", str(port), "--plant", "model"]))
+            time.sleep(1.0)
+            procs.append(launch_executable(env, "hasel_driver", name="driver", args=[
+                "--ros-args", "--params-file", cfg["hasel_driver"], "-p", "daq_host:=127.0.0.1",
+                "-p", f"daq_port:={port}"]))
+        procs.append(launch_executable(env, "hasel_estimator", name="estimator", args=[
+            "--ros-args", "--params-file", cfg["hasel_estimation"]]))
+        procs.append(launch_executable(env, "hasel_controller", name="controller", args=[
+            "--ros-args", "--params-file", cfg["hasel_control"]]))
+        procs[-1].wait_for_line("hasel_controller READY", timeout=120)
+        with ros_context(lease.domain_id) as ctx:
+            import rclpy
+
+            node = rclpy.create_node("hold_probe", context=ctx)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            counts = collections.Counter()
+            state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [],
+                     "mode_changes": collections.Counter(), "not_running_s": 0.0, "t_mode": None}
+
+            def on_status(m):
+                if m.fault and not state["fault"] and state["holding"]:
+                    state["faults"].append((time.monotonic(), m.fault_reason))
+                state["fault"] = m.fault
+
+            def on_ctl(m):
+                now = time.monotonic()
+                if state["holding"] and state["mode"] not in (None, "running") and state["t_mode"]:
+                    state["not_running_s"] += now - state["t_mode"]
+                if m.mode != state["mode"] and state["holding"]:
+                    state["mode_changes"][m.mode] += 1
+                state["mode"], state["t_mode"] = m.mode, now
+                counts["ctl"] += 1
+
+            def on_meas(m):
+                counts["meas"] += 1
+                if state["holding"] and m.tip_valid:
+                    state["tips"].append(m.tip_m)
+
+            q = QoSProfile(depth=100)
+            node.create_subscription(OutputStatus, names.absolute(names.OUTPUT_STATUS), on_status, q)
+            node.create_subscription(ControllerStatus, names.absolute(names.CONTROLLER_STATUS), on_ctl, q)
+            node.create_subscription(RigMeasurement, names.absolute(names.MEASUREMENT), on_meas, q)
+
+            def call(srv, name, req, timeout=60.0):
+                cli = node.create_client(srv, name)
+                deadline = time.monotonic() + timeout
+                while not cli.wait_for_service(timeout_sec=0.1):
+                    ex.spin_once(timeout_sec=0.01)
+                    if time.monotonic() > deadline:
+                        raise RuntimeError(f"{name} not available")
+                fut = cli.call_async(req)
+                while not fut.done():
+                    ex.spin_once(timeout_sec=0.05)
+                    if time.monotonic() > deadline:
+                        raise RuntimeError(f"{name} did not answer")
+                return fut.result()
+
+            if args.rig == "emulator":
+                procs[1].wait_for_line("DAQ link up", timeout=60)
+                r = call(Trigger, names.absolute(names.OUTPUT_ARM), Trigger.Request())
+                print(f"arm: {r.success} {r.message}")
+            req = SetTipPosition.Request()
+            req.tip_m = args.setpoint_m
+            r = call(SetTipPosition, names.absolute(names.SET_TIP_POSITION), req)
+            print(f"setpoint {args.setpoint_m * 100:g} cm: {r.success} {r.message}")
+            t_end = time.monotonic() + args.settle_s
+            while time.monotonic() < t_end:
+                ex.spin_once(timeout_sec=0.05)
+            state["holding"] = True
+            state["fault"] = False
+            counts.clear()
+            t0 = time.monotonic()
+            next_print = t0 + 60.0
+            while time.monotonic() < t0 + args.seconds:
+                ex.spin_once(timeout_sec=0.05)
+                if time.monotonic() >= next_print:
+                    next_print += 60.0
+                    print(f"  {time.monotonic() - t0:5.0f} s: faults {len(state['faults'])}, "
+                          f"controller mode {state['mode']}", flush=True)
+            hold_s = time.monotonic() - t0
+            node.destroy_node()
+    finally:
+        for p in reversed(procs):
+            p.stop()
+        lease.release()
+    tips = state["tips"]
+    print(f"rig: {args.rig}; hold {hold_s:.0f} s at {args.setpoint_m * 100:g} cm, plain processes, "
+          f"no real-time priority; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"measurements {counts['meas'] / hold_s:.0f} Hz, controller status {counts['ctl'] / hold_s:.1f} Hz")
+    if tips:
+        err = [abs(t - args.setpoint_m) for t in tips]
+        print(f"tip: mean {sum(tips) / len(tips) * 1e3:.3f} mm, max |error| {max(err) * 1e3:.3f} mm "
+              f"over {len(tips)} samples")
+    print(f"controller mode changes during the hold: {dict(state['mode_changes']) or 'none'}; "
+          f"outside 'running' {100 * state['not_running_s'] / hold_s:.2f} % of the hold")
+    for t, why in state["faults"]:
+        print(f"  fault at {t - t0:.1f} s: {why}")
+    print(f"faults per minute: {len(state['faults']) / hold_s * 60:.3f}")
+    print(f"spurious_faults: {len(state['faults'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
