@@ -300,9 +300,14 @@ def run_closed_loop(args, run_dir: Path, truth: dict) -> Path:
             if time.monotonic() > deadline:
                 raise GraphError("the controller's setpoint service did not appear")
         schedule = setpoint_schedule(args.duration, args.setpoint_m)
-        resp = _set_tip(node, ex, client, schedule[0][1])
-        if not resp.success:
-            raise GraphError(resp.message)
+        # every later setpoint once before sim time starts, so that the controller has
+        # solved (and cached) its equilibrium: solved mid-run, the 0.1-1 s of wall time
+        # let the lock-step sim run on without commands (a 1.5 cm switch took effect
+        # 0.6 s of sim time late); then the first one, which stays active
+        for h in [h for _t, h in schedule[1:] if h != schedule[0][1]] + [schedule[0][1]]:
+            resp = _set_tip(node, ex, client, h)
+            if not resp.success:
+                raise GraphError(resp.message)
         runner.start()
         windows = disturbance_windows(args.duration, args.d_u, args.d_a)
         _say(f"closed loop: {args.duration:g} s, setpoints "
