@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hasel_ros import names
+
 #: band around a setpoint that counts as "there": 2 % of the setpoint (as fig. 7's reading)
 BAND_FRACTION = 0.02
 
@@ -28,14 +30,14 @@ def read_closed_loop(bag: Path) -> dict:
     with Reader(bag) as reader:
         store = make_typestore([c.msgtype for c in reader.connections])
         for conn, _ts, raw in reader.messages():
-            if conn.topic == "/hasel/sim/ground_truth":
+            if conn.topic == names.absolute(names.GROUND_TRUTH):
                 m = store.deserialize_cdr(raw, conn.msgtype)
                 rows["truth"].append((_stamp_s(m.header.stamp), m.tip_m, m.voltage_v))
-            elif conn.topic == "/hasel/controller/status":
+            elif conn.topic == names.absolute(names.CONTROLLER_STATUS):
                 m = store.deserialize_cdr(raw, conn.msgtype)
                 rows["status"].append((_stamp_s(m.header.stamp), m.setpoint_m, m.voltage_v,
                                        m.voltage_unsaturated_v, float(m.saturated)))
-            elif conn.topic == "/hasel/state_estimate":
+            elif conn.topic == names.absolute(names.STATE_ESTIMATE):
                 m = store.deserialize_cdr(raw, conn.msgtype)
                 rows["estimate"].append((_stamp_s(m.header.stamp), m.tip_m, m.status))
     if not rows["truth"]:
