@@ -15,11 +15,13 @@ if [[ "${1:-}" != "--mypy-only" ]]; then
     "$BIN/ruff" check "$ROOT"
 fi
 
-# The pure cores: every hasel package's Python except its nodes/ (excluded in
-# pyproject.toml [tool.mypy]), which are thin rclpy wiring.
+# The pure cores (no rclpy: model, controller, estimator, identification, diagnosis,
+# and the sim's and the batch's cores); their nodes/ are excluded in pyproject.toml
+# [tool.mypy]: thin rclpy wiring.
 CORES=()
-for d in hasel_*/hasel_*; do
-    [[ -f "$d/__init__.py" ]] && CORES+=("$d")
+for pkg in hasel_model hasel_control hasel_estimation hasel_identification hasel_diagnosis \
+           hasel_sim hasel_batch; do
+    [[ -f "$pkg/$pkg/__init__.py" ]] && CORES+=("$pkg/$pkg")
 done
 echo "==> [lint] mypy (pyproject.toml [tool.mypy]): ${CORES[*]}"
 "$BIN/mypy" --cache-dir "$ROOT/.venv/.mypy_cache" "${CORES[@]}"
