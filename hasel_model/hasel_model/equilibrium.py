@@ -42,7 +42,7 @@ class EquilibriumSolver:
                              f"got extensions {[e.name for e in model.extensions]}")
         self.model = model
         self.curve = InvariantCurve(model)
-        self._last = None
+        self._last: tuple[float, np.ndarray] | None = None
 
     def _residual(self, theta, U):
         m = self.model

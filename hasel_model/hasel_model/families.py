@@ -32,7 +32,7 @@ class Family:
     """What downstream code needs of an actuator family."""
 
     name: str
-    parameters: type              # the parameter class (from_dict, load_yaml, to_dict)
+    parameters: type[Any]         # the parameter class (from_dict, load_yaml, to_dict)
     parameter_table: Mapping      # name -> (unit, lower bound, inclusive, description)
     model: type                   # model(params, extensions=())
     fast: type                    # fast simulator(params, elements=None)

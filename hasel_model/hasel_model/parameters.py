@@ -54,7 +54,7 @@ PAPER_TABLE = {
 
 #: Selectable readings of the table's input scaling (see docs/model.md).
 #: ``gamma1_scale`` multiplies the table's gamma1.
-READINGS = {
+READINGS: dict[str, dict[str, Any]] = {
     "table_literal": {"gamma1_scale": 1.0,
                       "doc": "gamma1 = 104.33 with U in volts: 2 cm needs ~90 V"},
     "gamma1_percent": {"gamma1_scale": 0.01,
@@ -180,7 +180,7 @@ class HaselParameters:
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
             raise ParameterError(f"n (number of subsystems) must be an integer >= 1, got {n!r}")
         t = dict(PAPER_TABLE)
-        vals = {k: t[k] for k in PER_SUBSYSTEM if k in t}
+        vals: dict[str, Any] = {k: t[k] for k in PER_SUBSYSTEM if k in t}
         vals["m"] = t["m_total"] / n
         vals["gamma1"] = t["gamma1"] * READINGS[reading]["gamma1_scale"]
         scal = {"eps0": t["eps0"], "g": t["g"]}

@@ -125,7 +125,7 @@ class FastSolver(PlantSolver):
         from .families import family_of
         from .fast import elements_of
         self._fast = family_of(model).fast_simulator(model.params, elements_of(model))
-        self._xf = None
+        self._xf: np.ndarray | None = None
         self._cache = None
 
     @property
@@ -136,6 +136,7 @@ class FastSolver(PlantSolver):
     @property
     def reduced_state(self) -> np.ndarray:
         """The fast path's own state (rows ``hasel_model.fast.STATE_ROWS``), a copy."""
+        assert self._xf is not None      # set by Plant.reset
         return self._xf.copy()
 
     def set_state(self, x):

@@ -39,11 +39,12 @@ class SimulationResult:
     energy_j: np.ndarray
     dissipated_j: np.ndarray
     supplied_j: np.ndarray
-    model: HaselModel = field(repr=False, default=None)
+    model: HaselModel | None = field(repr=False, default=None)
     steps: int = 0
 
     def block(self, name: str) -> np.ndarray:
         """One state block over time, shape (N, block size)."""
+        assert self.model is not None        # simulate() sets it
         return self.x[:, self.model.layout.slices[name]]
 
 
@@ -69,6 +70,7 @@ def _simulate_fast(model, t, voltage, x0, d_u, d_a, rtol) -> SimulationResult:
     xf = None if x0 is None else fs.from_full(model, model.layout.check(x0, "initial state"))
     run = fs.simulate(t, voltage, x0=xf, d_u=d_u, d_a=d_a)
     # the held input the kernel integrated (voltage + d_a), vectorised
+    assert run.knots is not None          # FastSimulator.simulate sets them
     tu, uk, _ = run.knots
     cum = np.concatenate([[0.0], np.cumsum(uk[:-1] * np.diff(tu))])
 

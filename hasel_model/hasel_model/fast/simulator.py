@@ -39,13 +39,14 @@ class FastRun:
     tip_m: np.ndarray
     step_times_s: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
-    simulator: FastSimulator = field(default=None, repr=False)
+    simulator: FastSimulator | None = field(default=None, repr=False)
     knots: tuple | None = field(default=None, repr=False)
 
     @property
     def l_p(self) -> np.ndarray:
         """(N, n) l_p = f(theta) on the invariant curve, m (computed on first use)."""
         if getattr(self, "_l_p", None) is None:
+            assert self.simulator is not None    # FastSimulator.simulate sets it
             self._l_p = self.simulator.l_p(self.states[:, 0, :])
         return self._l_p
 
@@ -108,7 +109,7 @@ def _knots(t0: float, t1: float, voltage, d_u, d_a, jump_v: float):
         sampled.append(name)
         return ts, vs
 
-    sampled = []                          # names of the signals sampled at 10 kHz here
+    sampled: list[str] = []               # names of the signals sampled at 10 kHz here
     tv, vv = as_knots(voltage, "voltage")
     tdu, vdu = as_knots(d_u, "d_u")
     tda, vda = as_knots(d_a, "d_a")
@@ -228,7 +229,7 @@ class FastSimulator:
         self._h_next = 0.0
 
     @staticmethod
-    def attempt_budget(n_out: int, n_knots: int) -> tuple:
+    def attempt_budget(n_out: int, n_knots: int) -> tuple[int, int]:
         """(step attempts, Newton failures) a run may take before it stops with
         ConvergenceError: ~30x the attempts a 1 kHz record needs (1.3-2.2 per knot),
         and one failure per output and knot, each plus a floor (a normal run of

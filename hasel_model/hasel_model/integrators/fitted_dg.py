@@ -102,7 +102,7 @@ class FittedDiscreteGradient:
         self._scale = self._state_scale()
         self._newton = None
         self._fit_vals = None
-        self._hist = []
+        self._hist: list[np.ndarray] = []
         self._hist_h = None
         self.trace = None
         self._last_U = 0.0

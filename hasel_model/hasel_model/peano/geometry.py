@@ -105,7 +105,7 @@ class PeanoGeometry:
         self.x_scale = p.C_0 / (self.N * self.c_z)
         tab = self.table(201)
         self._coarse = (tab[0], tab[4])
-        self._last = (None, None)
+        self._last: tuple[None, None] | tuple[float, PeanoState] = (None, None)
 
     def q_of_alpha(self, alpha):
         """The stack's contraction at angle alpha, m."""

@@ -15,7 +15,7 @@ import numpy as np
 try:  # pragma: no cover - exercised where numba is installed
     from numba import njit
 except ImportError:  # pragma: no cover
-    def njit(*args, **kwargs):
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
         if args and callable(args[0]):
             return args[0]
         return lambda f: f
