@@ -40,7 +40,7 @@ class ClosedLoopResult:
     saturated: np.ndarray
     integral_state: np.ndarray
     x: np.ndarray | None = None
-    x_final: np.ndarray = field(default=None, repr=False)
+    x_final: np.ndarray | None = field(default=None, repr=False)
     #: with an estimator: its tip estimate at every control instant, m (NaN at t = 0)
     tip_estimate_m: np.ndarray | None = None
     #: with an estimator: its status string at every control instant ("" at t = 0)
@@ -118,7 +118,7 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
     XC = np.full((N + 1, n), np.nan)
     X = np.empty((N + 1, plant_model.size)) if keep_states else None
     tips[0] = plant_model.tip_m(x)
-    if keep_states:
+    if X is not None:
         X[0] = x
     rng = np.random.default_rng(seed)
     tip_est = np.full(N + 1, np.nan) if estimator is not None else None
@@ -152,6 +152,7 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
                 flags.update(e.status.split("+"))
         i = k + 1
         if estimator is not None:
+            assert tip_est is not None and status is not None
             x_ctl = e.x
             tip_est[i] = e.tip_m
             if len(flags) > 1:
@@ -166,7 +167,7 @@ def run_closed_loop(plant_model: HaselModel, controller: IdaPbcController, durat
         sat[i] = out.saturated
         if out.integral_state.size:
             XC[i] = out.integral_state
-        if keep_states:
+        if X is not None:
             X[i] = x
     sp[0] = sp[1] if N else np.nan
     return ClosedLoopResult(t_s=np.arange(N + 1) * T, tip_m=tips, setpoint_m=sp, voltage_v=U,

@@ -163,9 +163,9 @@ class IdaPbcController:
                                        or equilibria.model is not model):
             raise TypeError("equilibria must be an EquilibriumSolver built for the same model")
         self._solver = equilibria
-        self._cache = {}
+        self._cache: dict[float, Target] = {}
         self.set_gains(gains)
-        self._target = None
+        self._target: Target | None = None
         self.reset()
 
     # ------------------------------------------------------------ config

@@ -112,14 +112,14 @@ class Gains:
     @classmethod
     def paper(cls, **overrides) -> Gains:
         """The paper's section-5 gains (K~_b = 10, K~_Q = 1000, r55 = 0.1, K_int = [0.5, 11, 1.2, 0.5])."""
-        vals = dict(PAPER_GAINS)
+        vals: dict[str, Any] = dict(PAPER_GAINS)
         vals.update(overrides)
         return cls(**vals)
 
     @classmethod
     def node_rate(cls, **overrides) -> Gains:
         """Gains that work at the node's 500 Hz / 1 kHz rate (see :data:`NODE_RATE_GAINS`)."""
-        vals = dict(NODE_RATE_GAINS)
+        vals: dict[str, Any] = dict(NODE_RATE_GAINS)
         vals.update(overrides)
         return cls(**vals)
 

@@ -119,14 +119,14 @@ class Supervisor:
         self.config = config or SupervisorConfig()
         self.output = "unknown"
         self.output_reason = ""
-        self._stamp = None               # newest valid estimate stamp
-        self._intervals = deque(maxlen=RATE_WINDOW)
+        self._stamp: float | None = None  # newest valid estimate stamp
+        self._intervals: deque[float] = deque(maxlen=RATE_WINDOW)
         self._invalid = ""               # why the newest estimate was rejected
         self._law_error = ""
         self._last_used = -math.inf
-        self._slot = None
-        self._decided = None             # mode of the last decision
-        self._reported = None            # mode of the last published command
+        self._slot: int | None = None
+        self._decided: str | None = None  # mode of the last decision
+        self._reported: str | None = None  # mode of the last published command
         self._commands = 0
 
     # ------------------------------------------------------------ inputs
@@ -208,6 +208,7 @@ class Supervisor:
             mode, reason = "running", ""
         dt = self.config.period_s
         if mode == "running" and math.isfinite(self._last_used):
+            assert self._stamp is not None   # "running" needs an estimate
             dt = min(max(self._stamp - self._last_used, 0.5 * dt), 2.0 * dt)
         if self._stamp is not None:
             self._last_used = self._stamp
