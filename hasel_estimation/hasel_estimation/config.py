@@ -150,7 +150,7 @@ def check_value(name: str, value: Any):
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise ConfigError(f"{name} must be an integer in [{lo}, {hi}] {unit}, got {value!r}")
-        v = int(value)
+        v: int | float = int(value)
     else:
         if isinstance(value, bool):
             raise ConfigError(f"{name} must be a number in [{lo:g}, {hi:g}] {unit}, got {value!r}")

@@ -131,7 +131,7 @@ class HaselEKF:
         self.nz = self.nx + (1 if cfg.estimate_disturbance else 0)
         self.fast = cfg.prediction == "fast"
         if self.fast:
-            self.lin = ReducedStepLinearization(model, cfg.dt_s)
+            self.lin: ReducedStepLinearization | StepLinearization = ReducedStepLinearization(model, cfg.dt_s)
             self.fs = self.lin.fs
             self.integ = None
             #: reduced filter state size: [theta, p, phi] (+ d_u)
@@ -148,7 +148,7 @@ class HaselEKF:
         self.curve = CurveTable(model)
         self._gate = float(chi2.ppf(cfg.gate_probability, 1))
         self._nis_limit = float(chi2.ppf(cfg.nis_probability, cfg.nis_window))
-        self._nis = deque(maxlen=cfg.nis_window)
+        self._nis: deque[float] = deque(maxlen=cfg.nis_window)
         self._nis_sum = 0.0
         self._rejections = 0
         self._same_sign = 0
@@ -205,7 +205,7 @@ class HaselEKF:
             self.x[self.i_lp] = self.curve(self.x[self.i_th])
         if self.P.shape != (self.nz, self.nz):
             raise EstimatorInputError(f"covariance must be {self.nz} x {self.nz}, got {self.P.shape}")
-        self.time_s = None
+        self.time_s: float | None = None
         self.voltage_v = 0.0
         if self.fast:
             # the reduced state and covariance (l_p and Q are functions of them)
@@ -218,7 +218,7 @@ class HaselEKF:
         self._nis_sum = 0.0
         self._rejections = 0
         self._same_sign = 0
-        self.last = None
+        self.last: Estimate | None = None
 
     def initialize_from_measurement(self, tip_m: float, voltage_v: float,
                                     time_s: float | None = None, phi=None) -> None:
@@ -345,9 +345,9 @@ class HaselEKF:
         P = F @ self.P @ F.T + self._process_noise(gam_u, gam_p, dU)
         self.P = 0.5 * (P + P.T)
 
-    def predict(self, voltage_v: float, steps: int = 1) -> None:
+    def predict(self, voltage_v: float, steps: int = 1) -> set[str]:
         """Propagate mean and covariance over ``steps`` steps of dt_s under U."""
-        flags = set()
+        flags: set[str] = set()
         dU = float(voltage_v) - self.voltage_v
         for _ in range(int(steps)):
             self._predict_one(float(voltage_v), flags, dU)

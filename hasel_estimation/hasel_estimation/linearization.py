@@ -222,7 +222,7 @@ class StepLinearization:
 try:  # numba compiles the finite-difference Jacobian when installed (as hasel_model.fast)
     from numba import njit as _njit
 except ImportError:  # pragma: no cover - exercised only without numba
-    def _njit(*args, **kwargs):
+    def _njit(*args, **kwargs):  # type: ignore[no-redef]
         if args and callable(args[0]):
             return args[0]
         return lambda f: f
@@ -332,7 +332,7 @@ class ReducedStepLinearization:
 
     def set_step(self, dt_s: float) -> None:
         """Change the step size, s."""
-        StepLinearization.set_step(self, dt_s)
+        StepLinearization.set_step(self, dt_s)  # type: ignore[arg-type]  # borrows its checks
         if hasattr(self, "_D"):
             self._prepare()
 

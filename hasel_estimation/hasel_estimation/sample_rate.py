@@ -45,8 +45,8 @@ class SampleRate:
         self.min_samples = int(min_samples)
         self.tolerance = float(tolerance)
         self.resolution_s = float(resolution_s)
-        self._intervals = deque(maxlen=int(window))
-        self._last = None
+        self._intervals: deque[float] = deque(maxlen=int(window))
+        self._last: float | None = None
 
     @property
     def interval_s(self) -> float | None:
