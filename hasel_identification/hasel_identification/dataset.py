@@ -254,6 +254,7 @@ class Dataset:
         """
         settle = self.gap_settle_s if settle_s is None else float(settle_s)
         wins = self.known_input_windows()
+        assert self.valid is not None        # __post_init__ fills it
         valid = self.valid.copy()
         for _k, a, b in wins:
             valid &= ~((self.t_s >= a) & (self.t_s < b + settle))
@@ -272,6 +273,7 @@ class Dataset:
                       "windows_s": [[k, a, b if math.isfinite(b) else None]
                                     for k, a, b in self.known_input_windows()]}
                      if self.known_inputs else {"policy": "none recorded"})
+        assert self.valid is not None        # __post_init__ fills it
         return {"samples": self.n_samples, "scored": int(np.sum(self.scored)),
                 "invalid_tip": int(np.sum(~self.valid)) - int((known or {}).get("masked_samples", 0)),
                 "gaps": len(gaps), "longest_gap_s": max((b - a for a, b in gaps), default=0.0),
@@ -331,6 +333,7 @@ class Dataset:
         exact = np.isclose(t, ts[k], rtol=0.0, atol=1e-9 * step) | (t <= ts[0])
         d = np.diff(ts)
         in_gap = (d[k] > GAP_FACTOR * np.median(d)) & ~exact
+        assert self.valid is not None        # __post_init__ fills it
         ok_pair = self.valid[k] & (self.valid[k + 1] | exact) & ~in_gap
         tip_src = np.where(self.valid, self.tip_m, 0.0)
         tip = np.interp(t, ts, tip_src)
@@ -378,6 +381,7 @@ class Dataset:
         score = a if (warmup and a > t[0]) else self.score_from_s
         if score is not None and score <= t[lo]:
             score = None
+        assert self.valid is not None        # __post_init__ fills it
         return self.replace(t_s=t[sl], voltage_v=self.voltage_v[sl], tip_m=self.tip_m[sl],
                             current_a=None if self.current_a is None else self.current_a[sl],
                             valid=self.valid[sl], score_from_s=score, meta=dict(self.meta, window_s=[a, b]))

@@ -27,9 +27,12 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
+
+from hasel_model import HaselParameters
 
 from . import identifiability, plausibility
 from .dataset import Dataset
@@ -89,7 +92,7 @@ class FitResult:
     condition_number: float
     correlated_pairs: list
     all_values: dict
-    params: object
+    params: HaselParameters | None
     residual_std_m: float
     fit_estimation_pct: dict
     fit_validation_pct: dict
@@ -294,8 +297,8 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             raise PlausibilityError(f"the initial guess lies outside the plausible range of the {family} "
                                     f"family: {plausibility.describe(bad)}", bad)
     h = float(diff_step)
-    cache = {}
-    state = {"evaluations": 0, "last_J": None, "frozen": None, "implausible": 0}
+    cache: dict[tuple, tuple[np.ndarray, Any]] = {}      # key(z) -> (residual, steps replayed)
+    state: dict[str, Any] = {"evaluations": 0, "last_J": None, "frozen": None, "implausible": 0}
 
     with Evaluator(problem, workers=workers) as ev:
         def report(stage, z, r):
@@ -308,8 +311,8 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         def key(z):
             return tuple(np.round(np.asarray(z, dtype=float), 15))
 
-        spec_cols = {}
-        jcache = {}
+        spec_cols: dict[tuple, dict[int, np.ndarray]] = {}
+        jcache: dict[tuple, np.ndarray] = {}
 
         def column_point(z, j):
             """The point of column j's forward difference at z, and its step."""

@@ -105,6 +105,7 @@ def simulate_tip(model: HaselModel, dataset: Dataset, dt_s: float = DEFAULT_DT_S
     u = inputs.Samples(t, dataset.voltage_v, hold="zoh")
     tg = t[idx]
     dist = {k: inputs.Samples(kt, kv, hold="zoh") for k, (kt, kv) in known.items()}
-    res = simulate(model, tg, u, dt_s=float(np.max(np.diff(tg))) * (1 + 1e-9), energy=False, **dist)
+    res = simulate(model, tg, u, dt_s=float(np.max(np.diff(tg))) * (1 + 1e-9), energy=False,
+                   d_u=dist.get("d_u"), d_a=dist.get("d_a"))
     out = (np.interp(t, tg, res.tip_m), res.steps)
     return out + (None,) if return_steps else out

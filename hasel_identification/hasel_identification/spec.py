@@ -57,7 +57,8 @@ class ExtensionSpec:
 
     @property
     def prefix(self) -> str:
-        return self.name or getattr(self.cls, "name", self.cls.__name__)
+        fallback: str = getattr(self.cls, "name", self.cls.__name__)
+        return self.name or fallback
 
 
 class DefaultBuilder:
@@ -70,7 +71,7 @@ class DefaultBuilder:
     def parameters(self, values: Mapping[str, float]) -> HaselParameters:
         """The base parameters with every base-named value applied."""
         changes: dict[str, Any] = {}
-        arrays = {}
+        arrays: dict[str, np.ndarray] = {}
         for key, v in values.items():
             if "." in key:
                 continue

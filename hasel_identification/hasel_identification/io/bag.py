@@ -17,6 +17,7 @@ import os
 import sys
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -270,7 +271,7 @@ def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Iterabl
     with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         cm = w.add_connection(measurement_topic, MEASUREMENT_TYPE, typestore=store)
         cc = w.add_connection(command_topic, COMMAND_TYPE, typestore=store) if commands is not None else None
-        events = []
+        events: list[tuple[float, int, Any]] = []      # (time, kind, payload of the kind)
         for i, ti in enumerate(dataset.t_s):
             events.append((float(ti), 0, i))
         if commands is not None:
@@ -294,18 +295,21 @@ def write_bag(path, dataset: Dataset, t0_stamp_s: float = 0.0, commands: Iterabl
             st, ns = stamp(ts)
             if kind == -2:
                 msg = Dist(header=Header(stamp=st, frame_id=""), d_u_nm=val[0], d_a_v=val[1])
+                assert cd is not None                  # kind -2: known inputs only
                 w.write(cd, ns, store.serialize_cdr(msg, DISTURBANCE_TYPE))
             elif kind == 0:
                 i = val
+                assert dataset.valid is not None       # Dataset.__post_init__ fills it
                 ok = bool(dataset.valid[i])
                 msg = Meas(header=Header(stamp=st, frame_id=""),
                            tip_m=float(dataset.tip_m[i]) if ok else 0.0,
                            tip_valid=ok, voltage_v=float(dataset.voltage_v[i]),
-                           current_a=float(dataset.current_a[i]) if has_cur else 0.0,
+                           current_a=float(dataset.current_a[i]) if dataset.current_a is not None else 0.0,
                            current_valid=has_cur)
                 w.write(cm, ns, store.serialize_cdr(msg, MEASUREMENT_TYPE))
             else:
                 msg = Cmd(header=Header(stamp=st, frame_id=""), measurement_stamp=Time(sec=0, nanosec=0),
                           voltage_v=val)
+                assert cc is not None                  # kind -1: commands only
                 w.write(cc, ns, store.serialize_cdr(msg, COMMAND_TYPE))
     return out

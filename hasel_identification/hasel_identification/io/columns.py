@@ -35,22 +35,22 @@ def resolve(columns: Mapping[str, str] | None, scale: Mapping[str, float] | None
             raise DataError(f"unknown channel {k!r} in the column mapping; allowed: {list(CHANNELS)}")
         names[k] = str(v)
     factors = {c: 1.0 for c in CHANNELS}
-    for k, v in (scale or {}).items():
+    for k, given in (scale or {}).items():
         if k not in CHANNELS:
             raise DataError(f"unknown channel {k!r} in the scale mapping; allowed: {list(CHANNELS)}")
         try:
-            f = float(v)
+            f = float(given)
         except (TypeError, ValueError) as exc:
-            raise DataError(f"scale of {k!r} must be a number, got {v!r}") from exc
+            raise DataError(f"scale of {k!r} must be a number, got {given!r}") from exc
         if f == 0.0 or f != f:
-            raise DataError(f"scale of {k!r} must be a non-zero number, got {v!r}")
+            raise DataError(f"scale of {k!r} must be a non-zero number, got {given!r}")
         factors[k] = f
     return names, factors
 
 
 def parse_mapping(text: str | None, what: str = "mapping") -> dict:
     """Parse ``"t_s=time,tip_m=x_mm"`` (CLI form) into a dict."""
-    out = {}
+    out: dict[str, str] = {}
     if not text:
         return out
     for part in text.split(","):

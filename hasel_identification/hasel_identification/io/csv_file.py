@@ -72,6 +72,7 @@ def read_csv(path, columns: Mapping[str, str] | None = None, scale: Mapping[str,
     ch = {c: data[:, j] * factors[c] for c, j in cols.items()}
     if "t_s" not in ch:
         ch["t_s"] = _rate_time(data.shape[0], rate_hz, p)
+        assert rate_hz is not None          # no time column: refused above without a rate
         assumed.append(f"no time column: t = k / {float(rate_hz):g} Hz from 0 s")
     valid = None
     if nan_tip == "mask":
@@ -95,9 +96,9 @@ def read_paired(files: Mapping[str, str], rate_hz: float | None,
     """
     names, factors = resolve(None, scale)
     files = dict(files)
-    for ch in files:
-        if ch not in CHANNELS or ch == "t_s":
-            raise CorruptDataError(f"paired files: unknown channel {ch!r}; allowed: "
+    for c in files:
+        if c not in CHANNELS or c == "t_s":
+            raise CorruptDataError(f"paired files: unknown channel {c!r}; allowed: "
                                    f"{[c for c in CHANNELS if c != 't_s']}")
     missing = [c for c in ("voltage_v", "tip_m") if c not in files]
     if missing:

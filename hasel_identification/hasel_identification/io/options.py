@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from ..dataset import SETTLE_S, Dataset
 from ..errors import DataError
@@ -89,7 +90,8 @@ def load_records(paths, args, role: str = "estimation") -> list:
     out = []
     names = set()
     for path in paths:
-        opts = {"voltage_source": getattr(args, "voltage_source", "measurement")} if is_bag(path) else {}
+        opts: dict[str, Any] = ({"voltage_source": getattr(args, "voltage_source", "measurement")}
+                                if is_bag(path) else {})
         if not is_bag(path):
             opts["rate_hz"] = rate
             opts["nan_tip"] = "mask" if getattr(args, "mask_nan", False) else "error"
