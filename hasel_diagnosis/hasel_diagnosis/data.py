@@ -80,14 +80,17 @@ class Record:
     @property
     def scored(self) -> np.ndarray:
         """Samples to score: valid, not just after a gap or excluded window (Dataset.scored)."""
+        assert self.dataset is not None      # __post_init__ fills it
         return self.dataset.scored
 
     def segment(self, t0_s: float, t1_s: float, name: str | None = None) -> Record:
         k = (self.t_s >= t0_s) & (self.t_s < t1_s)
+        assert self.valid is not None        # __post_init__ fills it
         return Record(self.t_s[k], self.voltage_v[k], self.tip_m[k], name or self.name,
                       valid=self.valid[k], unit_check=self.unit_check)
 
     def save_csv(self, path) -> None:
+        assert self.valid is not None        # __post_init__ fills it
         tip = np.where(self.valid, self.tip_m, np.nan)
         np.savetxt(path, np.column_stack([self.t_s, self.voltage_v, tip]), delimiter=",",
                    header="t_s,voltage_v,tip_m", comments="", fmt="%.10g")

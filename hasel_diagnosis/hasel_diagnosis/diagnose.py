@@ -113,7 +113,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         say(f"fitting {len(names)} candidates on {workers} worker(s)")
     # the dearest fits first, so that the two workers finish together
     order = sorted(names, key=lambda nme: -COST_RANK.get(nme, 0))
-    jobs = [] if skipped else [(data, base, nme, free, P0) for nme in order]
+    jobs: list[tuple] = [] if skipped else [(data, base, nme, free, P0) for nme in order]
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             for nme, res, dt in ex.map(_fit_one, jobs):

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from hasel_model import HaselParameters
 
-from .catalogue import CATALOGUE
+from .catalogue import CATALOGUE, SignalStage
 from .data import Record
 from .reduced import ReducedSimulator
 
@@ -50,7 +51,7 @@ class FitData:
     y_fit: np.ndarray           # (M,) measured tip, window-averaged at the grid points
     est: np.ndarray             # bool (M,)
     val: np.ndarray             # bool (M,)
-    t_native: np.ndarray = field(repr=False, default=None)
+    t_native: np.ndarray | None = field(repr=False, default=None)
 
 
 def prepare(record: Record, validation_fraction: float = 1.0 / 3.0, dt_fit_s: float = 0.02,
@@ -89,13 +90,17 @@ def snap_to_command(u_stage, u_cmd):
     return np.where(np.abs(u_stage - u_cmd) <= tol, u_cmd, u_stage)
 
 
+#: the parameter class of a fit's base: HaselParameters (fit), PeanoParameters (fit_peano)
+ParamsT = TypeVar("ParamsT")
+
+
 @dataclass
-class FitResult:
+class FitResult(Generic[ParamsT]):
     """Outcome of one fit."""
 
     candidate: str | None
     params: dict                 # every free parameter, SI
-    base: HaselParameters
+    base: ParamsT
     y_sim: np.ndarray            # on the fit grid
     fit_estimation_pct: float
     fit_validation_pct: float
@@ -137,7 +142,8 @@ class CandidateModel:
         #: step times replayed by the full fast path (set by :meth:`freeze_steps`).
         self.steps = None
         #: the plant's last run for an output-stage candidate (its base parameters, tip).
-        self._plant_key, self._plant_y = None, None
+        self._plant_key: tuple[float, ...] | None = None
+        self._plant_y: np.ndarray | None = None
 
     def split(self, values):
         b = dict(zip(self.free_base, values[: len(self.free_base)], strict=False))
@@ -152,11 +158,14 @@ class CandidateModel:
         kind = self.cls.kind if self.cls else None
         stage = None
         if kind in ("input", "output"):
+            assert self.cls is not None
             stage = self.cls(**{k.split(".", 1)[1]: v for k, v in e.items()})
         if kind == "input":
+            assert isinstance(stage, SignalStage)            # kind says so
             u = snap_to_command(stage.apply(d.t_native, u), u)
         key = tuple(float(v) for v in b.values())
         if kind == "output" and key == self._plant_key:
+            assert self._plant_y is not None
             y = self._plant_y   # an output stage alone moved: the plant's run is the same
         else:
             sim = ReducedSimulator(P, e if kind == "ph" else None)
@@ -167,6 +176,7 @@ class CandidateModel:
             if kind == "output":
                 self._plant_key, self._plant_y = key, y
         if kind == "output":
+            assert isinstance(stage, SignalStage)            # kind says so
             y = stage.apply(d.t_fit, y)
         return y
 
@@ -187,7 +197,7 @@ def _aic_bic(sse, n, k):
 
 def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         start: dict | None = None, free=BASE_FREE, max_nfev: int = 15,
-        n_starts: int = 1, start_ext: dict | None = None) -> FitResult:
+        n_starts: int = 1, start_ext: dict | None = None) -> FitResult[HaselParameters]:
     """Fit the free base parameters (and the candidate's) on the estimation part.
 
     Parameters
@@ -252,6 +262,7 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol
+    assert best is not None                  # at least one start
     values = from_z(best.x)
     model.freeze_steps(None)
     ys = model.simulate(values)
@@ -288,9 +299,9 @@ def _grid_scan(data, held, candidate):
     return {f"{candidate}.{s.name}": v for s, v in zip(specs, best_pt, strict=False)}, best_sse
 
 
-def fit_candidate(data: FitData, baseline: FitResult, candidate: str, free=BASE_FREE,
+def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate: str, free=BASE_FREE,
                   stage1_nfev: int = 10, stage2_nfev: int = 6,
-                  nominal: HaselParameters | None = None) -> FitResult:
+                  nominal: HaselParameters | None = None) -> FitResult[HaselParameters]:
     """Candidate fit in three steps: a scan of the catalogue's starting grid with the
     base parameters held, a fit of the candidate's own parameters from the best grid
     point, then a joint polish of all free parameters together.

@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 
 from hasel_model.peano import PeanoParameters
 
-from .catalogue import CATALOGUE
+from .catalogue import CATALOGUE, SignalStage
 from .fit import FitResult, _aic_bic, nrmse_fit_pct
 from .peano_reduced import PeanoReducedSimulator
 from .rank import rank
@@ -67,7 +67,7 @@ class Spec:
 
 #: name -> (kind, (Spec, ...)); kind "output" acts on the simulated position,
 #: "ph" sets the shared element slots of the model.
-PEANO_CANDIDATES = {
+PEANO_CANDIDATES: dict[str, tuple[str, tuple[Spec, ...]]] = {
     "sensor_averaging": ("output", (Spec("window_s", "s", (0.011, 2.0), (0.1, 0.5),
                                          doc="length of the sensor's trailing moving average"),)),
     "sensor_offset": ("output", (Spec("offset_m", "m", (-2e-3, 2e-3), (5e-5,), signed=True,
@@ -127,6 +127,8 @@ class PeanoCandidateModel:
         if candidate is not None and candidate not in PEANO_CANDIDATES:
             raise KeyError(f"unknown Peano candidate {candidate!r}; candidates: {sorted(PEANO_CANDIDATES)}")
         self.free = tuple(free)
+        self.kind: str | None
+        self.specs: tuple[Spec, ...]
         self.kind, self.specs = PEANO_CANDIDATES[candidate] if candidate else (None, ())
         self.ext_names = tuple(f"{candidate}.{s.name}" for s in self.specs)
         self.names = self.free + self.ext_names
@@ -144,7 +146,9 @@ class PeanoCandidateModel:
         sim = PeanoReducedSimulator(P, e if self.kind == "ph" else None, h_s=FIT_STEP_S)
         y = sim.run(d.dt_s, d.voltage_v[: n or d.voltage_v.size])
         if self.kind == "output":   # the catalogue's measurement-chain stage (one home)
+            assert self.candidate is not None
             stage = CATALOGUE[self.candidate](**{k.split(".", 1)[1]: v for k, v in e.items()})
+            assert isinstance(stage, SignalStage)               # an "output" candidate
             y = stage.apply(d.t_s[: y.size], y)
         return y
 
@@ -179,7 +183,7 @@ def _lin(spec) -> float:
 
 def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = None,
               free=BASE_FREE, start: dict | None = None, max_nfev: int = 15,
-              starts_ext=None, scan_nfev: int = 3, base_starts=None) -> FitResult:
+              starts_ext=None, scan_nfev: int = 3, base_starts=None) -> FitResult[PeanoParameters]:
     """Fit the free base parameters (and the candidate's) on the estimation samples.
 
     Parameters
@@ -232,6 +236,7 @@ def fit_peano(data: PeanoData, base: PeanoParameters, candidate: str | None = No
             nfev += s1.nfev
             if sol is None or s1.cost < sol.cost:
                 sol = s1
+        assert sol is not None               # the scan has at least one point
         z0 = sol.x
     else:
         z0 = np.clip(model.to_z(np.array(xb)), lo + 1e-9, hi - 1e-9)

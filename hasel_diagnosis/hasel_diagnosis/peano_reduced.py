@@ -33,7 +33,7 @@ from hasel_model.peano.kernel import geo
 try:  # pragma: no cover - numba is a pinned dependency
     from numba import njit
 except ImportError:  # pragma: no cover
-    def njit(*args, **kwargs):
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
         if args and callable(args[0]):
             return args[0]
         return lambda f: f

@@ -55,7 +55,7 @@ def build_extensions(names, params=None) -> list:
         ``{name: {param: value}}`` or flat ``{"name.param": value}``.
     """
     params = dict(params or {})
-    nested = {}
+    nested: dict[str, dict] = {}
     for k, v in params.items():
         if isinstance(v, dict):
             nested.setdefault(k, {}).update(v)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .spec import check_params
+from .spec import ParamSpec, check_params
 
 
 class SignalStage:
@@ -15,7 +15,7 @@ class SignalStage:
 
     name = "stage"
     kind = "input"
-    PARAMS = ()
+    PARAMS: tuple[ParamSpec, ...] = ()
 
     def __init__(self, **params):
         self.params = check_params(self.name, self.PARAMS, params)
