@@ -37,7 +37,7 @@ def _finite(v) -> bool:
 class DisturbanceQueue:
     """Pending disturbances, earliest first."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._items: list[tuple[float, int, PendingDisturbance]] = []
         self._seq = 0
 

@@ -50,7 +50,7 @@ def _iter_modules(root: str):
 
 def available_extensions() -> dict:
     """Registered short names -> ModelElement subclasses (found at call time)."""
-    found = {}
+    found: dict[str, type[ModelElement]] = {}
     for root in EXTENSION_MODULES:
         for mod in _iter_modules(root):
             for _, cls in inspect.getmembers(mod, inspect.isclass):

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -123,7 +124,7 @@ class ChannelConfig:
             volts += self.noise_v_rms * rng.standard_normal()
         valid = abs(volts) <= self.valid_range_v
         volts = min(max(volts, -self.input_range_v), self.input_range_v)
-        lsb = self._lsb_v
+        lsb = self._lsb_v  # type: ignore[attr-defined]  # __post_init__'s cache: a dataclass cannot declare a non-field
         if lsb > 0:
             volts = round(volts / lsb) * lsb
         return self.offset_si + volts * self.scale_si_per_v, bool(valid)
@@ -180,7 +181,7 @@ class SensorConfig:
     @classmethod
     def ideal(cls) -> SensorConfig:
         """No noise, no quantisation, no latency, unlimited range."""
-        exact = dict(noise_v_rms=0.0, sensor_noise_si_rms=0.0, adc_bits=0, latency_s=0.0,
+        exact: dict[str, Any] = dict(noise_v_rms=0.0, sensor_noise_si_rms=0.0, adc_bits=0, latency_s=0.0,
                      input_range_v=1e300, valid_range_v=1e300, offset_si=0.0)
         base = cls()
         return cls(tip=replace(base.tip, **exact), voltage=replace(base.voltage, **exact),
@@ -196,7 +197,7 @@ class SensorConfig:
         """
         base = cls()
         chan_fields = {f.name for f in fields(ChannelConfig)}
-        per = {"tip": {}, "voltage": {}, "current": {}}
+        per: dict[str, dict[str, Any]] = {"tip": {}, "voltage": {}, "current": {}}
         wired = base.current_wired
         for key, value in values.items():
             if key == "current_wired":
@@ -254,7 +255,8 @@ class _NormalBlock:
 
     def __init__(self, rng: np.random.Generator, size: int = 4096):
         self._rng, self._size = rng, size
-        self._block, self._k = [], 0
+        self._block: list[float] = []
+        self._k = 0
 
     def standard_normal(self) -> float:
         if self._k >= len(self._block):
