@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import functools
 import hashlib
 from pathlib import Path
 
@@ -194,7 +195,7 @@ def content_hash(paths) -> str:
                 h.update(b"missing\0")
                 continue
             with open(f, "rb") as fh:
-                for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                for block in iter(functools.partial(fh.read, 1 << 20), b""):
                     h.update(block)
             h.update(b"\0")
     return h.hexdigest()

@@ -101,7 +101,7 @@ def run_batch(archive, out_dir, settings: Settings | None = None, scheduler: str
             continue
         first_by_hash[i_hash] = e.name
         old = prev.get(e.name)
-        if _reusable(old, i_hash, s_hash):
+        if old is not None and _reusable(old, i_hash, s_hash):
             rows[e.name] = {**old, **base, "reused": True}
         else:
             rows[e.name] = base

@@ -30,6 +30,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, cast
 
 INNER_CAP = 2   # the fits' own default (2 processes)
 
@@ -66,7 +67,7 @@ class TaskOutcome:
 
     index: int
     ok: bool
-    value: object = None
+    value: Any = None
     error: str = ""
     error_type: str = ""
     traceback: str = ""
@@ -103,7 +104,7 @@ def plan_inner_workers(client, cap: int = INNER_CAP) -> dict:
     if not workers:
         return {}
     facts = client.run(_worker_facts)
-    per_host = {}
+    per_host: dict[str, int] = {}
     for addr, w in workers.items():
         per_host[w.get("host", addr)] = per_host.get(w.get("host", addr), 0) + 1
     plan = {}
@@ -273,7 +274,7 @@ def map_tasks(fn: Callable, items: Iterable, scheduler: str | None = None, n_wor
               progress: bool | Callable = True, **kwargs) -> list[TaskOutcome]:
     """:func:`iter_tasks`, collected in the order of ``items``."""
     items = list(items)
-    out = [None] * len(items)
+    out: list[TaskOutcome | None] = [None] * len(items)
     for o in iter_tasks(fn, items, scheduler=scheduler, n_workers=n_workers, progress=progress, **kwargs):
         out[o.index] = o
-    return out
+    return cast(list[TaskOutcome], out)     # iter_tasks yields one outcome per item
