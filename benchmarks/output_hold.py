@@ -92,11 +92,14 @@ def main() -> int:
             ex.add_node(node)
             counts = collections.Counter()
             state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [],
-                     "mode_changes": collections.Counter(), "not_running_s": 0.0, "t_mode": None}
+                     "mode_changes": collections.Counter(), "not_running_s": 0.0, "t_mode": None,
+                     "t0": 0.0}
 
             def on_status(m):
                 if m.fault and not state["fault"] and state["holding"]:
                     state["faults"].append((time.monotonic(), m.fault_reason))
+                    print(f"  FAULT at {time.monotonic() - state['t0']:.1f} s of the hold: "
+                          f"{m.fault_reason}", flush=True)
                 state["fault"] = m.fault
 
             def on_ctl(m):
@@ -146,14 +149,17 @@ def main() -> int:
             state["holding"] = True
             state["fault"] = False
             counts.clear()
-            t0 = time.monotonic()
+            t0 = state["t0"] = time.monotonic()
             next_print = t0 + 60.0
-            while time.monotonic() < t0 + args.seconds:
-                ex.spin_once(timeout_sec=0.05)
-                if time.monotonic() >= next_print:
-                    next_print += 60.0
-                    print(f"  {time.monotonic() - t0:5.0f} s: faults {len(state['faults'])}, "
-                          f"controller mode {state['mode']}", flush=True)
+            try:
+                while time.monotonic() < t0 + args.seconds:
+                    ex.spin_once(timeout_sec=0.05)
+                    if time.monotonic() >= next_print:
+                        next_print += 60.0
+                        print(f"  {time.monotonic() - t0:5.0f} s: faults {len(state['faults'])}, "
+                              f"controller mode {state['mode']}", flush=True)
+            except KeyboardInterrupt:
+                print("interrupted: the figures below are of the hold so far")
             hold_s = time.monotonic() - t0
             node.destroy_node()
     finally:

@@ -197,7 +197,8 @@ def _aic_bic(sse, n, k):
 
 def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         start: dict | None = None, free=BASE_FREE, max_nfev: int = 15,
-        n_starts: int = 1, start_ext: dict | None = None, spans: dict | None = None) -> FitResult[HaselParameters]:
+        n_starts: int = 1, start_ext: dict | None = None,
+        spans: dict | None = None) -> FitResult[HaselParameters]:
     """Fit the free base parameters (and the candidate's) on the estimation part.
 
     Parameters

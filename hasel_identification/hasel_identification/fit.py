@@ -288,7 +288,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
     """
     t_start = time.perf_counter()
     if start == "auto":
-        kw_all = dict(validation=validation, dt_s=dt_s, workers=workers, diff_step=diff_step,
+        kw_all: dict[str, Any] = dict(validation=validation, dt_s=dt_s, workers=workers, diff_step=diff_step,
                       max_nfev=max_nfev, ftol=ftol, xtol=xtol, progress=progress,
                       correlation_threshold=correlation_threshold, freeze_steps=freeze_steps,
                       family=family, check_plausible=check_plausible, whiten=whiten)

@@ -17,7 +17,7 @@ import math
 try:  # numba is an optional accelerator (as in .kernel)
     from numba import njit
 except ImportError:  # pragma: no cover - exercised only without numba
-    def njit(*args, **kwargs):
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
         if args and callable(args[0]):
             return args[0]
         return lambda f: f
