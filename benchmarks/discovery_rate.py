@@ -24,6 +24,7 @@ Timings on a loaded machine are indicative only.
 
     .venv/bin/python benchmarks/discovery_rate.py [--draws-per-kind 3] [--nulls 6]
         [--duration 45] [--base-spread 0.2] [--kinds ...] [--out-of-catalogue ...]
+        [--workers N | --scheduler tcp://HOST:PORT]     # the draws on Dask (docs/batch.md)
 
 Ends with ``recovery_rate: X`` and ``false_discovery_rate: Y``.
 """
@@ -62,6 +63,38 @@ def _identify_then_diagnose(rec):
         return run(rec, HaselParameters.load_yaml(yml), workers=2)["summary"], "identify+diagnose"
 
 
+def _draw(kind, i, seed, P, base_note, duration_s, inner_workers=2):
+    """One draw: the hidden-effect record and its diagnosis (a task of the executor).
+    Every other null goes through the main job's chain (identify, then diagnose)."""
+    d = generate(kind, seed=seed, duration_s=duration_s, P=P)
+    rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
+    t0 = time.perf_counter()
+    path = "diagnose"
+    if kind is None and i % 2 == 1:
+        s, path = _identify_then_diagnose(rec)
+    else:
+        s = run(rec, workers=inner_workers)["summary"]
+    d = {"effect": d["effect"], "trapped_fraction": d["trapped_fraction"]}
+    return kind, i, seed, base_note, path, d, s, time.perf_counter() - t0
+
+
+def _run_draws(draws, a):
+    """The draws' results: in this process, one after the other (default, 2 inner workers), or
+    through hasel_batch's Dask executor (--workers N: a LocalCluster, --scheduler: a cluster whose
+    workers also have tests/ on their PYTHONPATH), as they finish."""
+    if a.workers is None and a.scheduler is None:
+        for dr in draws:
+            yield _draw(*dr)
+        return
+    from hasel_batch.executor import iter_tasks
+
+    for o in iter_tasks(_draw, draws, scheduler=a.scheduler, n_workers=a.workers, progress=False,
+                        star=True, pass_inner_workers=True):
+        if not o.ok:
+            raise RuntimeError(f"draw {draws[o.index][:3]} failed: {o.error}\n{o.traceback}")
+        yield o.value
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--draws-per-kind", "--draws", type=int, default=3, dest="draws",
@@ -75,6 +108,11 @@ def main():
     ap.add_argument("--base-spread", type=float, default=0.2,
                     help="relative spread of the truth's base parameters (default 0.2)")
     ap.add_argument("--no-timing", action="store_true", help="skip the 60 s timing run")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="run the draws through hasel_batch's Dask executor on a LocalCluster of N "
+                         "workers (default: one after the other in this process)")
+    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="run the draws on an existing Dask cluster (docs/batch.md)")
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     if not a.no_timing:
@@ -95,23 +133,17 @@ def main():
     cases = ([(k, i) for k in a.kinds for i in range(a.draws)]
              + [(k, i) for k in a.out_of_catalogue for i in range(a.draws)]
              + [(None, i) for i in range(a.nulls)])
-    for kind, i in cases:
+    draws = []
+    for kind, i in cases:     # every draw's randomness first, in the order of the serial loop
         seed = int(rng.integers(1 << 30))
         names = BASE_FREE + (OUTSIDE_FREE if kind is None else ())
         P, f = draw_base(rng, a.base_spread, names)
         base_note = " base x" + "/".join(f"{k}{v:.2f}" for k, v in f.items())
-        d = generate(kind, seed=seed, duration_s=a.duration, P=P)
-        rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
-        t0 = time.perf_counter()
-        path = "diagnose"
-        if kind is None and i % 2 == 1:
-            s, path = _identify_then_diagnose(rec)
-            if s is None:
-                print(f"null seed {seed}: {path}")
-                continue
-        else:
-            s = run(rec, workers=2)["summary"]
-        dt = time.perf_counter() - t0
+        draws.append((kind, i, seed, P, base_note, a.duration))
+    for kind, _i, seed, base_note, path, d, s, dt in _run_draws(draws, a):
+        if s is None:
+            print(f"null seed {seed}: {path}")
+            continue
         cause = s["cause"]
         if kind is None:
             counts["nulls"] += 1
