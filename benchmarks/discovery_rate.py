@@ -75,6 +75,9 @@ def main():
     ap.add_argument("--base-spread", type=float, default=0.2,
                     help="relative spread of the truth's base parameters (default 0.2)")
     ap.add_argument("--no-timing", action="store_true", help="skip the 60 s timing run")
+    ap.add_argument("--pairs", action="store_true",
+                    help="also close pairs (leakage/retention, sensor_latency/amplifier_bandwidth) "
+                         "at the weak and the strong end of their ranges, one draw each")
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     if not a.no_timing:
@@ -95,15 +98,24 @@ def main():
     cases = ([(k, i) for k in a.kinds for i in range(a.draws)]
              + [(k, i) for k in a.out_of_catalogue for i in range(a.draws)]
              + [(None, i) for i in range(a.nulls)])
+    if a.pairs:   # weak end = the range's end where the effect is smallest
+        weak = {"leakage": {"R_leak": 30.0}, "retention": {"C_r": 8e-11, "R_r": 1e10},
+                "sensor_latency": {"delay_s": 0.02}, "amplifier_bandwidth": {"f_c_hz": 5.0}}
+        strong = {"leakage": {"R_leak": 12.0}, "retention": {"C_r": 3e-10, "R_r": 4e10},
+                  "sensor_latency": {"delay_s": 0.06}, "amplifier_bandwidth": {"f_c_hz": 1.0}}
+        cases += [(k, ("weak", weak[k])) for k in weak] + [(k, ("strong", strong[k])) for k in strong]
     for kind, i in cases:
+        effect = None
+        if isinstance(i, tuple):
+            i, effect = i
         seed = int(rng.integers(1 << 30))
         names = BASE_FREE + (OUTSIDE_FREE if kind is None else ())
         P, f = draw_base(rng, a.base_spread, names)
         base_note = " base x" + "/".join(f"{k}{v:.2f}" for k, v in f.items())
-        d = generate(kind, seed=seed, duration_s=a.duration, P=P)
+        d = generate(kind, effect=effect, seed=seed, duration_s=a.duration, P=P)
         rec = Record(d["t_s"], d["voltage_v"], d["tip_m"], f"{kind}-{i}")
         t0 = time.perf_counter()
-        path = "diagnose"
+        path = "diagnose" if effect is None else f"pair, {i} end"
         if kind is None and i % 2 == 1:
             s, path = _identify_then_diagnose(rec)
             if s is None:
