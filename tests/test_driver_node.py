@@ -104,7 +104,7 @@ def test_invalid_params_file_values_refuse_to_start(ros_domain):
 
 def test_params_file_matches_declared_defaults():
     data = yaml.safe_load((ROOT / "hasel_driver" / "config" / "driver.yaml").read_text())
-    params = data["hasel_driver"]["ros__parameters"]
+    params = data["/**"]["ros__parameters"]
     assert set(params) == set(PARAMETERS)
     for name, (default, *_rest) in PARAMETERS.items():
         assert params[name] == default and type(params[name]) is type(default), name

@@ -142,3 +142,16 @@ def test_workspace_share_holds_real_directories():
         assert (share / sub).is_dir() and not (share / sub).is_symlink()
     assert sorted(p.name for p in (share / "launch").iterdir()) == sorted(p.name for p in LAUNCH.iterdir())
     assert (share / "launch" / "sim.launch.py").resolve() == (LAUNCH / "sim.launch.py").resolve()
+
+
+def test_params_files_apply_under_any_node_name_and_namespace():
+    """A params file keyed by the node's name stops applying once launch renames the node
+    or puts it in a namespace; the packaged ones use the ``/**`` wildcard."""
+    import yaml
+
+    for f in sorted(ROOT.glob("hasel_*/config/*.yaml")):
+        data = yaml.safe_load(f.read_text())
+        if not isinstance(data, dict) or not any(
+                isinstance(v, dict) and "ros__parameters" in v for v in data.values()):
+            continue          # a graph description or a DAQ map, not a params file
+        assert list(data) == ["/**"], f"{f.relative_to(ROOT)}: keys {list(data)}"

@@ -138,7 +138,7 @@ def test_topics_resolve():
 
 
 def _yaml_params(path, node):
-    data = yaml.safe_load(Path(path).read_text())[node]["ros__parameters"]
+    data = yaml.safe_load(Path(path).read_text())["/**"]["ros__parameters"]
     flat = {}
     for k, v in data.items():
         if isinstance(v, dict):

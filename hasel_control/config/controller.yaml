@@ -2,7 +2,7 @@
 #   hasel_controller --ros-args --params-file hasel_control/config/controller.yaml
 # The node declares the same defaults (tests check that the two agree).
 # Gains can be changed at run time (validated by hasel_control.Gains).
-hasel_controller:
+/**:   # every node name and namespace: the file still applies under __node:= / __ns:= remapping
   ros__parameters:
     rate_hz: 500.0                  # command rate, Hz
     trigger: estimate               # estimate: run on each estimate (decimated to rate_hz); timer

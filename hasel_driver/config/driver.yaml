@@ -2,7 +2,7 @@
 #   hasel_driver --ros-args --params-file hasel_driver/config/driver.yaml
 # The node declares the same defaults; tests check that the two agree.
 # Safety limits can be changed at run time only while the output is disarmed.
-hasel_driver:
+/**:   # every node name and namespace: the file still applies under __node:= / __ns:= remapping
   ros__parameters:
     backend: modbus                 # hasel_driver.backends: modbus (networked DAQ) | mock (in-process, no hardware) | package.module:factory
     rate_hz: 500.0                  # I/O loop: DAC write + sample + /hasel/measurement

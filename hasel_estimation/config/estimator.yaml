@@ -2,7 +2,7 @@
 #   hasel_estimator --ros-args --params-file hasel_estimation/config/estimator.yaml
 # Meaning, units and ranges: hasel_estimation/config.py (PARAMETERS) and docs/estimation.md.
 # The node declares the same defaults; a test checks that the two agree.
-hasel_estimator:
+/**:   # every node name and namespace: the file still applies under __node:= / __ns:= remapping
   ros__parameters:
     n_subsystems: 4                 # read-only: model size
     parameters_file: ""             # read-only: model YAML (its n must equal n_subsystems); "" = HaselParameters.default(n_subsystems)

@@ -15,7 +15,7 @@ PARAMS_FILE = os.path.join(HERE, "..", "config", "estimator.yaml")
 
 
 def test_params_file_matches_declared_defaults():
-    data = yaml.safe_load(open(PARAMS_FILE))["hasel_estimator"]["ros__parameters"]
+    data = yaml.safe_load(open(PARAMS_FILE))["/**"]["ros__parameters"]
     for name, (default, *_rest) in PARAMETERS.items():
         assert name in data, f"{name} missing from estimator.yaml"
         assert data[name] == default and type(data[name]) is type(default), name

@@ -5,7 +5,7 @@
 # extensions, startup_subscribers and startup_ready_topics (string lists) are not listed: an empty
 # YAML list has no type; the node declares them with the value [] (so `ros2 param dump` lists them).
 #   e.g. -p 'extensions:=[name]' -p 'extension_params:={name: {k: 1.0}}'
-hasel_sim:
+/**:   # every node name and namespace: the file still applies under __node:= / __ns:= remapping
   ros__parameters:
     sensor_rate_hz: 1000.0              # sensor (DAQ) rate: one plant advance + one measurement per period, Hz
     integration_step_s: 0.0             # largest internal integrator step, s; 0 = one step per sensor period
