@@ -41,6 +41,9 @@ from .simulation import DEFAULT_DT_S
 from .spec import FitSpec
 
 CORRELATION_THRESHOLD = 0.95
+#: The whitened search gets this many residual evaluations per free direction (+1); when it has
+#: not converged by then (its scaling, taken at the start, went stale), LM goes on in z.
+WHITENED_BUDGET_PER_PARAM = 2
 
 
 @dataclasses.dataclass
@@ -469,8 +472,17 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             def wjac(w):
                 return jac(z0 + T @ w) @ T
 
-            sol = least_squares(wfun, np.zeros(len(keep)), jac=wjac, **kw)
+            budget = kw.pop("max_nfev")
+            before = state["evaluations"]
+            sol = least_squares(wfun, np.zeros(len(keep)), jac=wjac,
+                                max_nfev=min(budget, WHITENED_BUDGET_PER_PARAM * (len(keep) + 1)), **kw)
             z = z0 + T @ sol.x
+            if sol.status == 0:
+                # the start's scaling went stale (a start far from the solution): go on in z
+                used = state["evaluations"] - before
+                sol = least_squares(fun, z, jac=jac, max_nfev=max(1, budget - used), **kw)
+                z = sol.x
+                method = "lm (whitened, then in z)"
         else:
             sol = least_squares(fun, z0, jac=jac, **kw)
             z = sol.x

@@ -79,6 +79,11 @@ def write_report(result: FitResult, folder) -> Path:
     if result.correlated_pairs:
         lines += ["", "Strongly correlated pairs (the data hardly tell them apart):", ""]
         lines += [f"- {a} / {b}: {r:+.3f}" for a, b, r in result.correlated_pairs]
+    if result.identifiability:
+        lines += ["", "## What the record determines", ""]
+        lines += [f"- {x}" for x in result.identifiability_text()]
+    lines += ["", "## Data", ""]
+    lines += [f"- {name}: {rep.dataset.hygiene_text()}" for name, rep in result.replays.items()]
     lines += ["", "## Fit (NRMSE, %)", "",
               "| dataset | role | fit % | RMSE (µm) | plot |", "|---|---|---|---|---|"]
     for k, (name, rep) in enumerate(result.replays.items()):
