@@ -25,7 +25,9 @@ valley to the K_b edge and the data start recovered the truth (within 0.34
 standard errors); but on the benchmark's record (truth within 15 %) LM from the
 data start crawled (60 residual evaluations on its first 20 s against 14 from
 nominal), so the data start is the second start, not the first. Making it the
-first needs an optimiser that does not crawl from anywhere in the valley.
+first needs an optimiser that does not crawl from anywhere in the valley. (Since
+the whitened search hands over to LM in z when it stalls, the nominal start also
+recovers the factor-2 record, so 'auto' rarely needs the second start.)
 """
 from __future__ import annotations
 

@@ -1,10 +1,9 @@
 """A start from the data: truth base parameters drawn +-20 % away from nominal (seeded) are
-recovered within their reported uncertainty from the data start; and start='auto' (the default)
-rescues with the data start a record the nominal start loses."""
+recovered within their reported uncertainty from the data start; a truth up to 2x away too."""
 import numpy as np
 import pytest
 
-from hasel_identification import FitSpec, PlausibilityError, identify, start
+from hasel_identification import FitSpec, identify, start
 from hasel_identification.synthetic import excitation, synthetic_dataset
 from hasel_model import HaselParameters
 
@@ -39,16 +38,15 @@ def test_truth_drawn_20_percent_away_is_recovered_within_its_uncertainty(seed):
 
 
 @pytest.mark.timeout(900)
-def test_the_data_start_rescues_a_record_the_nominal_start_loses():
-    """Truth up to a factor 2 away (gain 0.51 of nominal): from the nominal start LM walks the
-    K_b-b-gamma1 valley to the K_b edge and the record is refused; the data start recovers it."""
+def test_a_truth_twice_as_far_is_recovered_from_the_data_start_and_by_default():
+    """Truth up to a factor 2 away (gain 0.51 of nominal). Measured: the whitened search alone from
+    the nominal start walked the K_b-b-gamma1 valley to the K_b edge (refused) before LM was made to
+    go on in z when the whitened search stalls; the data start recovers it directly."""
     P, truth, ds = _record(3, 2.0)
-    with pytest.raises(PlausibilityError, match="K_b"):
-        identify([ds], FitSpec(base=P), workers=2, start="given")
-    res = identify([ds], FitSpec(base=P), workers=2)            # start='auto': given, then data
-    info = res.identifiability["start"]
-    assert info["policy"].startswith("auto: the data start, after the given start was refused")
-    assert info["gain_factor"] == pytest.approx(0.51, abs=0.05)
-    for n in FIVE:
-        tv = float(truth.values[n][0])
-        assert abs(res.values[n] - tv) < 4.0 * res.std_errors[n], (n, res.values[n], tv, res.std_errors[n])
+    for how in ("data", "auto"):
+        res = identify([ds], FitSpec(base=P), workers=2, start=how)
+        if how == "data":
+            assert res.identifiability["start"]["gain_factor"] == pytest.approx(0.51, abs=0.05)
+        for n in FIVE:
+            tv = float(truth.values[n][0])
+            assert abs(res.values[n] - tv) < 4.0 * res.std_errors[n], (how, n, res.values[n], tv)
