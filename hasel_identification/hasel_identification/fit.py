@@ -27,7 +27,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -475,7 +475,7 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
             def wjac(w):
                 return jac(z0 + T @ w) @ T
 
-            budget = kw.pop("max_nfev")
+            budget = cast(int, kw.pop("max_nfev"))
             before = state["evaluations"]
             sol = least_squares(wfun, np.zeros(len(keep)), jac=wjac,
                                 max_nfev=min(budget, WHITENED_BUDGET_PER_PARAM * (len(keep) + 1)), **kw)
