@@ -509,7 +509,9 @@ def main(argv=None) -> int:
     diag_json = run_dir / "diagnosis.json"
     dg_args = [str(ol_bag), "--report", str(run_dir / "diagnosis"), "--json", str(diag_json)]
     if (run_dir / "identified.yaml").exists():
-        dg_args += ["--baseline", str(run_dir / "identified.yaml")]
+        # the same free set as the identification: K_b and L stay as identified (fixed), so the
+        # diagnosis's base refits cannot wander along the K_b-b-gamma1 valley (docs/control.md)
+        dg_args += ["--baseline", str(run_dir / "identified.yaml"), "--free", FREE]
     if args.candidates is not None:
         dg_args += ["--candidates", *args.candidates]
     line, rc = _run_cli("hasel-diagnose", dg_args, run_dir / "diagnose.log", args.identify_timeout_s)

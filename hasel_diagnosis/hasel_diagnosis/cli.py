@@ -18,6 +18,7 @@ from hasel_model.errors import HaselModelError
 
 from .catalogue import CATALOGUE
 from .data import DataError, Record, load_record
+from .fit import BASE_FREE
 
 
 def _input_arguments(ap):
@@ -67,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"subset of the catalogue (default all: {', '.join(CATALOGUE)})")
     ap.add_argument("--workers", type=int, default=2, help="parallel candidate fits (default 2)")
     ap.add_argument("--dt-fit", type=float, default=0.02, help="fit grid step, s (default 0.02)")
+    ap.add_argument("--free", default=",".join(BASE_FREE), metavar="NAME,...",
+                    help="base parameters fitted with the baseline and every candidate, a subset "
+                         f"of {','.join(BASE_FREE)} (default all); the others stay as in "
+                         "--baseline. Give hasel-identify's --free to diagnose against what "
+                         "the identification could pin down")
     _input_arguments(ap)
     return ap
 
@@ -76,6 +82,11 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.no_refit and not a.baseline:
         ap.error("--no-refit needs --baseline")
+    free = tuple(n.strip() for n in a.free.split(",") if n.strip())
+    unknown = sorted(set(free) - set(BASE_FREE))
+    if not free or unknown:
+        ap.error(f"--free: {', '.join(unknown) or 'nothing given'}: allowed are "
+                 f"{', '.join(BASE_FREE)}")
     from .diagnose import run
     from .report import write_json, write_report
     try:
@@ -84,7 +95,7 @@ def main(argv=None) -> int:
         P = HaselParameters.load_yaml(a.baseline) if a.baseline else None
         t0 = time.perf_counter()
         out = run(rec, P, validation=val, candidates=a.candidates, workers=a.workers,
-                  dt_fit_s=a.dt_fit, refit_baseline=not a.no_refit,
+                  dt_fit_s=a.dt_fit, refit_baseline=not a.no_refit, free=free,
                   progress=lambda m: print(m, file=sys.stderr))
     except (DataError, KeyError, ValueError, HaselModelError) as exc:
         print(f"hasel-diagnose: error: {exc}", file=sys.stderr)
