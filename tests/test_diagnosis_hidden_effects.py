@@ -26,7 +26,7 @@ from hasel_diagnosis.data import Record
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a diagnosis takes 30-60 s on a quiet machine and several minutes on a loaded one
-pytestmark = pytest.mark.timeout(1200)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]
 MIN_GAIN_PP = 1.0
 #: relative spread of the truth's base parameters around the nominal table.
 BASE_SPREAD = 0.2

@@ -36,7 +36,7 @@ from hidden_effects import EFFECTS, draw_base, generate
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a diagnosis takes 30-60 s on a quiet machine and several minutes on a loaded one
-pytestmark = pytest.mark.timeout(1200)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]
 #: minimum validation gain (NRMSE points) the test requires, per kind.
 MIN_GAIN_PP = {"leakage": 0.5, "tip_load": 0.15, "friction": 0.5}
 #: (kind, seed): default_rng(2026).integers(1 << 30), six draws in this order.

@@ -30,7 +30,7 @@ from hasel_model import HaselParameters
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a diagnosis takes 30-60 s on a quiet machine and several minutes on a loaded one
-pytestmark = pytest.mark.timeout(1200)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]
 DURATION_S = 40.0
 _SEEDS = [int(x) for x in np.random.default_rng(15).integers(1 << 30, size=10)]
 

@@ -16,6 +16,7 @@ import pytest
 from hasel_bringup import main_report
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(1200)
 def test_short_main_job_status_and_report(tmp_path, ros_env):
     out = tmp_path / "out"

@@ -34,6 +34,7 @@ def _diagnose(d):
     return diagnose_peano(data, peano.PeanoParameters.published(), max_nfev=20)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("kind,case", CASES)
 def test_peano_hidden_effect_is_named_or_nothing(kind, case):

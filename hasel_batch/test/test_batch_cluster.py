@@ -13,7 +13,7 @@ from test_batch_local import SETTINGS, check_table
 from hasel_batch.batch import run_batch
 from hasel_batch.executor import map_tasks
 
-pytestmark = pytest.mark.timeout(600)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 def _spawn(args, log):

@@ -11,7 +11,7 @@ from hasel_batch.batch import run_batch
 from hasel_batch.cli import run as cli_run
 from hasel_batch.tasks import Settings
 
-pytestmark = pytest.mark.timeout(600)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 FREE = ("K_b", "gamma1")
 SETTINGS = Settings(mode="identify", free=FREE, max_nfev=30)

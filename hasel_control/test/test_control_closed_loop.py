@@ -24,6 +24,7 @@ def solver(model):
     return EquilibriumSolver(model)
 
 
+@pytest.mark.slow
 def test_step_to_2cm_within_0p1mm_without_windup(model, solver):
     ctl = IdaPbcController(model, Gains.node_rate(), equilibria=solver, voltage_limit_v=10e3)
     res = run_closed_loop(model, ctl, 0.5, T_S)
@@ -36,6 +37,7 @@ def test_step_to_2cm_within_0p1mm_without_windup(model, solver):
     assert m["settling_time_s"] < 0.3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ia", [True, False])
 def test_integral_action_rejects_what_the_plain_law_cannot(model, solver, ia, request):
     """d_a = -30 V and d_u = -2 mN*m held from the 2 cm equilibrium for 0.8 s.

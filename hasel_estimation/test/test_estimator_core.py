@@ -30,6 +30,7 @@ def step_truth():
     return truth_run(lambda k: U_STEP if k * DT >= 0.02 else 0.0, 0.8, DT)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prediction", ["exponential_euler", "fitted_dg", "fast"])
 def test_converges_from_wrong_initial_state(step_truth, prediction):
     t, X, tips, V = step_truth
@@ -52,6 +53,7 @@ def test_converges_from_wrong_initial_state(step_truth, prediction):
     assert 0.2 < np.sqrt(np.mean(tip_err[late] ** 2)) / np.mean(tip_std) < 3.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
 def test_nees_consistent_with_reported_std_devs(prediction):
     """Truth and filter share the noise model (initial error drawn from the prior,
@@ -94,6 +96,7 @@ def test_nees_consistent_with_reported_std_devs(prediction):
     assert lo <= sq.mean() <= hi, f"mean normalised error squared {sq.mean():.2f} not in [{lo:.2f}, {hi:.2f}]"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
 def test_laser_dropout_of_100ms_recovers(step_truth, prediction):
     t, X, tips, V = step_truth
@@ -118,6 +121,7 @@ def test_laser_dropout_of_100ms_recovers(step_truth, prediction):
     assert not any(e.diverged for e in est)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
 def test_injected_outliers_are_rejected(step_truth, prediction):
     t, X, tips, V = step_truth
@@ -140,6 +144,7 @@ def test_injected_outliers_are_rejected(step_truth, prediction):
     assert not any(e.diverged for e in est)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
 def test_persistent_jump_is_flagged_and_reacquired(step_truth, prediction):
     """A laser re-zeroed by 3 mm is no outlier: after max_consecutive_rejections the

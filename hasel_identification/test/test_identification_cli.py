@@ -27,6 +27,7 @@ def recordings(tmp_path_factory):
     return d, out, init, truth
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_cli_bag_to_yaml_json_report(recordings, capsys):
     d, bags, init, truth = recordings

@@ -36,6 +36,7 @@ def _truth(seed):
     return P, P.replace(**{k: float(P.values[k][0]) * x for k, x in zip(FIVE, f, strict=False)})
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_recovers_the_five_parameters(seed):
@@ -74,6 +75,7 @@ def test_recovers_the_five_parameters(seed):
     assert np.isfinite(res.condition_number) and res.correlation.shape == (5, 5)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_fixed_parameters_stay_and_bounds_hold():
     P, truth = _truth(5)
@@ -120,6 +122,7 @@ def test_simulate_tip_dg_is_hasel_model_simulate_on_the_grid():
     np.testing.assert_allclose(tip, np.interp(t, tg, ref.tip_m), rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_simulate_tip_fast_agrees_with_the_dg_and_replays_smoothly():
     """The default fast path matches the DG at fine steps; replaying its step sequence
     reproduces it and gives finite differences that are smooth in a parameter."""

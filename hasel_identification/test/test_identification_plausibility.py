@@ -39,6 +39,7 @@ def test_a_start_outside_the_range_is_refused_before_simulating():
         identify([ds], FitSpec(base=HaselParameters.default(1), initial={"K_b": 50.0}), workers=1)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_first_order_system_is_refused_with_the_mismatch_message():
     """A linear first-order lag (tip follows +-U with one sign): no curling HASEL curls both ways."""

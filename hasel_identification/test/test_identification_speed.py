@@ -12,6 +12,7 @@ from hasel_identification.synthetic import benchmark_record
 MAX_RESIDUAL_EVALUATIONS = 12   # 10 measured with whitened coordinates; 24 before
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_benchmark_record_converges_in_few_evaluations_and_recovers_the_truth():
     truth, P, data = benchmark_record()

@@ -25,6 +25,7 @@ def test_gain_factor_is_the_least_squares_scale():
     assert start.gain_factor(-s, s) == 1.0                   # undefined: no move
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize("seed", [0, 1, 4])
 def test_truth_drawn_20_percent_away_is_recovered_within_its_uncertainty(seed):
@@ -37,6 +38,7 @@ def test_truth_drawn_20_percent_away_is_recovered_within_its_uncertainty(seed):
         assert abs(res.values[n] - tv) < 4.0 * res.std_errors[n], (n, res.values[n], tv, res.std_errors[n])
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_a_truth_twice_as_far_is_recovered_from_the_data_start_and_by_default():
     """Truth up to a factor 2 away (gain 0.51 of nominal). Measured: the whitened search alone from

@@ -32,6 +32,7 @@ def test_other_sizes_against_radau(n):
     assert np.max(np.abs(res.tip_m - tip_ref)) <= 1e-6 * max(1.0, n / 4)
 
 
+@pytest.mark.slow
 def test_zero_order_hold_input_with_jumps_against_the_discrete_gradient(model4):
     """A chirp held at 100 Hz plus a torque window: the kernel stops at every jump.
 

@@ -135,6 +135,7 @@ def test_energy_balance_along_a_trajectory(model):
     np.testing.assert_allclose(H - H[0], sol.y[-1], rtol=0, atol=1e-6 * scale)
 
 
+@pytest.mark.slow
 def test_fast_path_against_the_reference(model, params):
     """A 5.5 kV pulse with a 50 ms ramp, on and off: the compiled path within 2 um of
     Radau at rtol 1e-9 on the model's own right-hand side."""

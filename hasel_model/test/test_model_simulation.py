@@ -33,6 +33,7 @@ def test_discrete_energy_balance(model4, signal):
     assert _balance_error(res) <= 1e-9
 
 
+@pytest.mark.slow
 def test_equilibrium_round_trip_and_fixed_point(model4):
     es = EquilibriumSolver(model4)
     eq = es.for_tip(0.02)
@@ -60,6 +61,7 @@ def test_unreachable_setpoint_states_range(model4):
         es.for_tip(float("nan"))
 
 
+@pytest.mark.slow
 def test_steady_states_monotone_in_voltage(model4):
     es = EquilibriumSolver(model4)
     tips = [es.at_voltage(u).tip_m for u in (2e3, 6e3, 10e3)]
@@ -74,6 +76,7 @@ def test_steady_states_monotone_in_voltage(model4):
     np.testing.assert_allclose(sim, tips, atol=2e-4)
 
 
+@pytest.mark.slow
 def test_drift_time_constant_is_that_of_the_phi_branch(model4):
     """After a step, i_L = phi/L obeys L di/dt = ga(theta) U - (R + r_L) i on the slow
     manifold (Q follows in ns). With ga's slow change, the tip's decay is close to
@@ -116,6 +119,7 @@ def test_bad_inputs_raise_clear_errors(model4):
         inputs.Samples([0, 1, 2], [0, np.nan, 2])
 
 
+@pytest.mark.slow
 def test_tip_against_radau_reference_over_10s_step(model4):
     """Against scipy Radau (rtol 1e-8; it agrees with rtol 1e-9 to < 0.1 nm), over a 10 s
     step from rest to the voltage of the 2 cm steady state, compared every 1 ms.
