@@ -20,6 +20,7 @@ Timings on a shared machine are indicative only.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -47,6 +48,10 @@ CHIRP_LOST_S = 4.0
 #: chirp blocks whose fast part is scored only below this frequency (sensor artefacts).
 CHIRP_F_MAX_HZ = 6.0
 
+
+
+def _load() -> str:
+    return f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
 
 def find_data(path) -> Path:
     p = Path(path)
@@ -210,7 +215,7 @@ def run_record(label, data, assumed, free, figures, t_all):
           f"{out['residual_white_after']}")
     times = ", ".join(f"{k} {v:.1f} s" for k, v in out["times_s"].items())
     print(f"wall times: published {t_pub:.1f} s, diagnosis {t_diag:.1f} s ({times}); total so far "
-          f"{time.perf_counter() - t_all:.1f} s (loaded shared machine: indicative only)")
+          f"{time.perf_counter() - t_all:.1f} s ({_load()})")
     if figures:
         plot_record(figures, label, data, pub, base, ext, out)
     return {"published": pub, "out": out}
@@ -263,7 +268,7 @@ def main(argv=None) -> int:
     if not args.skip_chirp:
         chirp, assumed_c = chirp_data(data_dir)
         chirp_res = run_record("chirp", chirp, assumed_c, ("k", "eps_r", "b", "r", "m"), args.figures, t_all)
-    print(f"\ntotal wall time {time.perf_counter() - t_all:.1f} s (loaded shared machine: indicative only)")
+    print(f"\ntotal wall time {time.perf_counter() - t_all:.1f} s ({_load()})")
     o = res["out"]
     print(f"real_fit_baseline_pct {o['fit_baseline_pct']:.2f}")
     print(f"real_fit_extended_pct {o['fit_extended_pct']:.2f}")
