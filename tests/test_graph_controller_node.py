@@ -131,7 +131,8 @@ def _settle(drive, status, state):
     ("hasel_estimator", "hasel_estimator", ["-p", "prediction:=exponential_euler"]),
     ("hasel_recorder", "hasel_recorder", ["-p", "output_dir:={tmp}"]),
     ("truth_estimator", "truth_estimator", []),
-    ("hasel_sim", "hasel_sim", ["-p", "sensor_rate_hz:=200.0"]),
+    # disarmed: an armed output refuses changes of its limits (the safety rule)
+    ("hasel_sim", "hasel_sim", ["-p", "sensor_rate_hz:=200.0", "-p", "start_armed:=false"]),
 ])
 def test_every_parameter_has_a_value_and_ints_pass_for_doubles(exe, name, args, tmp_path):
     """Issue 19: `ros2 param dump` needs a value for every declared parameter, and
