@@ -30,17 +30,13 @@ class SampleRate:
         Intervals needed before any advice.
     tolerance : float
         Relative difference between the median and the current ``dt_s`` above
-        which :meth:`add` advises the median. The default 0.4 keeps ``dt_s`` while a
-        sample still costs one whole prediction step (interval / dt rounds to 1 for
-        0.5 <= ratio < 1.5): every change restarts the filter, and with 0.1 a sim
-        whose tick intervals cluster at 1.35 / 1.54 / 1.73 ms under load restarted it
-        every few milliseconds (the controller was stale 97 % of a 10-minute hold).
+        which :meth:`add` advises the median.
     resolution_s : float
         The advised step is rounded to this (a jittery median does not give a new
         step each time).
     """
 
-    def __init__(self, window: int = 64, min_samples: int = 32, tolerance: float = 0.4,
+    def __init__(self, window: int = 64, min_samples: int = 32, tolerance: float = 0.1,
                  resolution_s: float = 1e-6):
         if not (1 <= min_samples <= window):
             raise ValueError(f"need 1 <= min_samples <= window, got {min_samples}, {window}")

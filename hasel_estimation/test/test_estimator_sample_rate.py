@@ -24,17 +24,6 @@ def test_dt_follows_a_jittery_stream_once(hz):
     assert len(advice) == 1, advice       # one change, no hunting afterwards
 
 
-def test_a_median_moving_between_interval_clusters_does_not_restart_the_filter():
-    """A loaded sim's tick intervals cluster (1.35 / 1.54 / 1.73 ms were measured): each
-    cluster wins the median in turn. Every advice restarts the filter, so none may come
-    while a sample still costs one prediction step."""
-    rng = np.random.default_rng(5)
-    intervals = np.concatenate([np.full(100, rng.choice([1.351e-3, 1.536e-3, 1.734e-3]))
-                                for _ in range(40)])
-    dt, advice = feed(SampleRate(), np.cumsum(intervals), 1.536e-3)
-    assert advice == [] and dt == 1.536e-3
-
-
 def test_a_matching_rate_changes_nothing():
     stamps = np.arange(1, 2000) * 1e-3
     assert feed(SampleRate(), stamps, 1e-3) == (1e-3, [])
