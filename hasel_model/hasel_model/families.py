@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from .errors import ParameterError
@@ -103,19 +102,14 @@ def parameters_from_dict(data: Mapping[str, Any]):
 
 def load_parameters(path):
     """Read a parameter file of either family (``family:`` key, default curling)."""
-    import yaml
-    p = Path(path)
-    if not p.is_file():
-        raise ParameterError(f"parameter file {str(p)!r} does not exist")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"parameter file {str(p)!r} is not valid YAML: {exc}") from exc
+    from .parameters import read_parameter_file
+
+    data = read_parameter_file(path)
     if isinstance(data, Mapping) and "parameters" in data and "n" not in data \
             and "family" not in data:
         data = data["parameters"]
     return get_family(str(data.get("family", "curling")) if isinstance(data, Mapping)
-                      else "curling").parameters.load_yaml(p)
+                      else "curling").parameters.load_yaml(path)
 
 
 def make_model(params, extensions=()):

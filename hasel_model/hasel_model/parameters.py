@@ -88,6 +88,20 @@ def _check_range(name: str, arr: np.ndarray, lower: float, inclusive: bool, unit
                              f"allowed {name} {op} {lower:g} {unit}")
 
 
+
+def read_parameter_file(path):
+    """The YAML content of a parameter file; ParameterError when it is missing or not YAML
+    (one reader for every family's ``load_yaml`` and :func:`hasel_model.families.load_parameters`)."""
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise ParameterError(f"parameter file {str(p)!r} does not exist")
+    try:
+        return yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"parameter file {str(p)!r} is not valid YAML: {exc}") from exc
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class HaselParameters:
     """Validated parameters of an n-subsystem curling HASEL (SI units).
@@ -257,15 +271,7 @@ class HaselParameters:
     @classmethod
     def load_yaml(cls, path) -> HaselParameters:
         """Read parameters written by :meth:`save_yaml` (or by hasel-identify)."""
-        import yaml
-
-        p = Path(path)
-        if not p.is_file():
-            raise ParameterError(f"parameter file {str(p)!r} does not exist")
-        try:
-            data = yaml.safe_load(p.read_text())
-        except yaml.YAMLError as exc:
-            raise ParameterError(f"parameter file {str(p)!r} is not valid YAML: {exc}") from exc
+        data = read_parameter_file(path)
         if isinstance(data, Mapping) and "parameters" in data and "n" not in data:
             data = data["parameters"]
         return cls.from_dict(data)

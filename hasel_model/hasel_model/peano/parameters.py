@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ParameterError
+from ..parameters import read_parameter_file
 
 #: name: (SI unit, lower bound, lower bound inclusive, description). Upper bounds are +inf.
 PEANO_PARAMETERS = {
@@ -130,14 +131,7 @@ class PeanoParameters:
 
     @classmethod
     def load_yaml(cls, path) -> PeanoParameters:
-        import yaml
-        p = Path(path)
-        if not p.is_file():
-            raise ParameterError(f"parameter file {str(p)!r} does not exist")
-        try:
-            data = yaml.safe_load(p.read_text())
-        except yaml.YAMLError as exc:
-            raise ParameterError(f"parameter file {str(p)!r} is not valid YAML: {exc}") from exc
+        data = read_parameter_file(path)
         return cls.from_dict(data)
 
     def allclose(self, other: PeanoParameters, rtol: float = 1e-12) -> bool:
