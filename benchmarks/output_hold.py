@@ -32,6 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+from graph_helpers import call_service  # noqa: E402
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env  # noqa: E402
 
 
@@ -121,27 +122,13 @@ def main() -> int:
             node.create_subscription(ControllerStatus, names.absolute(names.CONTROLLER_STATUS), on_ctl, q)
             node.create_subscription(RigMeasurement, names.absolute(names.MEASUREMENT), on_meas, q)
 
-            def call(srv, name, req, timeout=60.0):
-                cli = node.create_client(srv, name)
-                deadline = time.monotonic() + timeout
-                while not cli.wait_for_service(timeout_sec=0.1):
-                    ex.spin_once(timeout_sec=0.01)
-                    if time.monotonic() > deadline:
-                        raise RuntimeError(f"{name} not available")
-                fut = cli.call_async(req)
-                while not fut.done():
-                    ex.spin_once(timeout_sec=0.05)
-                    if time.monotonic() > deadline:
-                        raise RuntimeError(f"{name} did not answer")
-                return fut.result()
-
             if args.rig == "emulator":
                 procs[1].wait_for_line("DAQ link up", timeout=60)
-                r = call(Trigger, names.absolute(names.OUTPUT_ARM), Trigger.Request())
+                r = call_service(node, ex, Trigger, names.absolute(names.OUTPUT_ARM), Trigger.Request(), 60.0)
                 print(f"arm: {r.success} {r.message}")
             req = SetTipPosition.Request()
             req.tip_m = args.setpoint_m
-            r = call(SetTipPosition, names.absolute(names.SET_TIP_POSITION), req)
+            r = call_service(node, ex, SetTipPosition, names.absolute(names.SET_TIP_POSITION), req, 60.0)
             print(f"setpoint {args.setpoint_m * 100:g} cm: {r.success} {r.message}")
             t_end = time.monotonic() + args.settle_s
             while time.monotonic() < t_end:
