@@ -8,6 +8,8 @@ and the estimator's tip must follow the ground truth.
 """
 from __future__ import annotations
 
+from collections import Counter
+
 from graph_helpers import FAST_GRAPH, TEST_OVERRIDES, call_service, dump_logs, read_bag, sim_time_node
 from ros_helpers import ros_context
 
@@ -25,8 +27,13 @@ def _stamp_s(stamp) -> float:
 def test_graph_with_estimator_reaches_2cm(tmp_path, ros_env, ros_domain):
     from hasel_interfaces.srv import SetTipPosition
 
+    # The lock-step sim runs on without waiting once a command is later than
+    # lockstep_timeout_s of wall time (schedule.LockstepScheduler); with the EKF in the
+    # loop one stall of a loaded CI machine then let the 2 s run past the controller
+    # (CI, 2026-12-16: the tip never left 0). A 10 s budget keeps the run lock-step.
     ov = list(TEST_OVERRIDES) + [f"recorder.output_dir={tmp_path / 'bags'}",
-                                 "recorder.bag_name=est", f"sim.duration_s={DURATION_S}"]
+                                 "recorder.bag_name=est", f"sim.duration_s={DURATION_S}",
+                                 "sim.lockstep_timeout_s=10.0"]
     graph = GraphDescription.load(FAST_GRAPH, ov)
     for node in graph.nodes:
         if node.name == "estimator":
@@ -59,7 +66,9 @@ def test_graph_with_estimator_reaches_2cm(tmp_path, ros_env, ros_domain):
     est = [m for _, m in bag["/hasel/state_estimate"]]
     assert len(est) >= 0.9 * len(bag["/hasel/measurement"])
     in_band = [_stamp_s(m.header.stamp) for m in truth if abs(m.tip_m - SETPOINT_M) < TOL_M]
-    assert in_band, f"tip never within {TOL_M * 1e3:g} mm of 2 cm; last {truth[-1].tip_m}"
+    modes = Counter((m.mode, m.reason) for _, m in bag["/hasel/controller/status"])
+    assert in_band, (f"tip never within {TOL_M * 1e3:g} mm of 2 cm; last {truth[-1].tip_m}; "
+                     f"controller modes {dict(modes)}\n{dump_logs(runner)}")
     # and the loop behaves as the same controller on the true state (pure closed loop,
     # same gains, periods and plant steps; with these test gains it overshoots 2 cm at 2 s)
     from hasel_control import Gains, IdaPbcController

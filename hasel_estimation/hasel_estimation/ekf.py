@@ -40,6 +40,7 @@ Missing laser samples (``tip_valid`` false, NaN) are predict-only.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -219,6 +220,7 @@ class HaselEKF:
         self._rejections = 0
         self._same_sign = 0
         self.last: Estimate | None = None
+        self._last_sample: tuple | None = None
 
     def initialize_from_measurement(self, tip_m: float, voltage_v: float,
                                     time_s: float | None = None, phi=None) -> None:
@@ -442,13 +444,18 @@ class HaselEKF:
 
         The voltage sample is taken as the voltage held over the interval ending
         at ``time_s``. A sample whose time does not advance is not predicted
-        over (update only).
+        over (update only). A repeat of the previous sample (same time and
+        values, e.g. re-sent by a lock-step sim whose answer was late) is not used
+        twice: the previous estimate is returned unchanged.
 
         Raises
         ------
         EstimatorInputError
             When ``time_s`` is not finite (nothing is changed then).
         """
+        sample = (time_s, tip_m, bool(tip_valid), voltage_v, current_a, bool(current_valid))
+        if self.last is not None and _same_sample(sample, self._last_sample):
+            return self.last
         cfg = self.cfg
         try:
             t = float(time_s)
@@ -527,6 +534,7 @@ class HaselEKF:
             flags.add("diverged")
             diverged = True
         self.last = self._estimate(t, U, nis, flags, diverged)
+        self._last_sample = sample
         return self.last
 
     def _check_divergence(self, tip_m, U, t) -> bool:
@@ -575,6 +583,22 @@ class HaselEKF:
             disturbance_nm=float(self.d_u) if self.cfg.estimate_disturbance else 0.0,
             disturbance_std_nm=float(d[-1]) if self.cfg.estimate_disturbance else 0.0,
             nis=float(nis), status=status, diverged=bool(diverged), full_covariance=P.copy())
+
+
+def _same_sample(a: tuple, b: tuple | None) -> bool:
+    """Two samples equal entry by entry (NaN equal to NaN: a missing value repeats)."""
+    if b is None:
+        return False
+    for x, y in zip(a, b, strict=True):
+        if x == y:
+            continue
+        try:
+            if math.isnan(x) and math.isnan(y):
+                continue
+        except TypeError:
+            pass
+        return False
+    return True
 
 
 def _finite_or_none(v):

@@ -178,6 +178,24 @@ def test_bad_samples_do_not_break_the_filter(step_truth, prediction):
         ekf.step(float("nan"), tips[3], True, V[3])
 
 
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_a_repeated_sample_is_not_used_twice(step_truth, prediction):
+    # a lock-step sim re-sends a sample nobody answered (hasel_sim.schedule): the filter
+    # must not count the same measurement twice (it would shrink the covariance)
+    t, X, tips, V = step_truth
+    ekf = HaselEKF(MODEL, _cfg(prediction=prediction))
+    for k in range(1, 20):
+        ekf.step(t[k], tips[k], True, V[k])
+    first = ekf.step(t[20], tips[20], True, V[20])
+    again = ekf.step(t[20], float(tips[20]), True, float(V[20]), float("nan"), False)
+    assert again is first
+    np.testing.assert_array_equal(again.std_dev, first.std_dev)
+    # the same stamp with another reading is a new measurement: it is used
+    other = ekf.step(t[20], tips[20] + 2e-5, True, V[20])
+    assert other is not first and other.tip_std_m < first.tip_std_m
+    assert other.tip_m != first.tip_m
+
+
 def test_config_is_validated():
     with pytest.raises(ConfigError, match=r"tip_std_m = -1 m is out of range"):
         EstimatorConfig(tip_std_m=-1.0)

@@ -163,20 +163,31 @@ class LockstepScheduler:
         Longest wall-time wait for an answer, s; >= 0.
     duration_s : float
         Stop after this much sim time, s; 0 = never.
+    resend_s : float
+        While waiting, re-send the newest sample (``resend()`` of :meth:`run`) every ``resend_s``
+        of wall time without an answer, s; 0 = never. A sample published before a
+        subscriber's side of the discovery had matched is lost (the sim's side had:
+        seen in CI, the answer to t = 0 never came); the repeat makes the loop go on
+        instead of running on without waiting. The estimator does not use a repeated
+        sample twice (``HaselEKF.step``).
     """
 
     def __init__(self, period_s: float, lockstep_period_s: float, timeout_s: float,
-                 duration_s: float = 0.0):
+                 duration_s: float = 0.0, resend_s: float = 0.0):
         for name, v in (("period_s", period_s), ("lockstep_period_s", lockstep_period_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ScheduleError(f"{name} must be > 0, got {v!r}")
-        for name, v in (("timeout_s", timeout_s), ("duration_s", duration_s)):
+        for name, v in (("timeout_s", timeout_s), ("duration_s", duration_s),
+                        ("resend_s", resend_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ScheduleError(f"{name} must be >= 0, got {v!r}")
         self.period_s = float(period_s)
         self.ticks_per_step = max(1, int(round(lockstep_period_s / period_s)))
         self.timeout_s = float(timeout_s)
         self.duration_s = float(duration_s)
+        self.resend_s = float(resend_s)
+        #: samples re-sent while waiting for an answer
+        self.resends = 0
         #: waiting for answers (False after a timed-out wait, until commands come back)
         self.waiting = True
         self._first = True
@@ -227,14 +238,16 @@ class LockstepScheduler:
             last_stamp: Callable[[], float], command_count: Callable[[], int],
             sim_time: Callable[[], float], ok: Callable[[], bool] = lambda: True,
             on_event: Callable[[str, float], None] | None = None,
-            clock: Callable[[], float] = time.monotonic) -> None:
+            clock: Callable[[], float] = time.monotonic,
+            resend: Callable[[], None] | None = None) -> None:
         """Run the loop until ``duration_s`` of sim time or ``ok()`` turns false.
 
         ``tick(advance)`` advances one sensor period and publishes (``False``: only
         publishes the current sample); ``spin_once(timeout_s)`` runs the node's
         callbacks; ``last_stamp()`` is the newest measurement stamp a command answered,
         ``command_count()`` the number of commands received, ``sim_time()`` the rig's
-        time; ``on_event(event, t)`` hears :meth:`after_wait`'s events.
+        time; ``on_event(event, t)`` hears :meth:`after_wait`'s events; ``resend()``
+        publishes the newest sample again, unchanged (every ``resend_s`` of a wait).
         """
         while ok() and not self.finished(sim_time()):
             n = self.next_ticks()
@@ -243,11 +256,16 @@ class LockstepScheduler:
             for _ in range(n):
                 tick(True)
             t_end, limit = sim_time(), clock() + self.wait_budget_s()
+            resend_at = clock() + self.resend_s if self.resend_s > 0 and resend else math.inf
             while not self.answered(last_stamp(), t_end):
-                left = limit - clock()
-                if left <= 0:
+                now = clock()
+                if now >= limit:
                     break
-                spin_once(left)
+                if now >= resend_at and resend is not None:
+                    resend()
+                    self.resends += 1
+                    resend_at = now + self.resend_s
+                spin_once(min(limit, resend_at) - now)
             spin_once(0.0)   # services, disturbances
             event = self.after_wait(self.answered(last_stamp(), t_end), command_count())
             if event and on_event is not None:
@@ -355,7 +373,8 @@ def lockstep_session(sched: LockstepScheduler, *, missing: Callable[[], list],
                      command_count: Callable[[], int], sim_time: Callable[[], float],
                      ok: Callable[[], bool], info: Callable[[str], None],
                      warn: Callable[[str], None],
-                     clock: Callable[[], float] = time.monotonic) -> float:
+                     clock: Callable[[], float] = time.monotonic,
+                     resend: Callable[[], None] | None = None) -> float:
     """A whole lock-step run: wait for the startup conditions (:func:`wait_for_startup`),
     then :meth:`LockstepScheduler.run`, logging through ``info``/``warn``. Returns the
     wall time of the run, s."""
@@ -373,8 +392,11 @@ def lockstep_session(sched: LockstepScheduler, *, missing: Callable[[], list],
         else:
             info(sched.event_text(event, t))
     wall0 = clock()
-    sched.run(tick, spin_once, last_stamp, command_count, sim_time, ok, on_event, clock)
+    sched.run(tick, spin_once, last_stamp, command_count, sim_time, ok, on_event, clock, resend)
     wall = clock() - wall0
+    if sched.resends:
+        info(f"lock-step: re-sent the newest sample {sched.resends} time(s) (no answer within "
+             f"{sched.resend_s * 1e3:g} ms)")
     info(f"lock-step done: {sim_time():.3f} s sim in {wall:.2f} s wall "
          f"({sim_time() / max(wall, 1e-9):.2f} x real time)")
     return wall

@@ -247,6 +247,40 @@ def test_lockstep_loop_runs_on_without_controller_and_waits_again_when_it_return
     assert g.t == pytest.approx(1.0)
 
 
+class LossyGraph(FakeGraph):
+    """The sample at t = 0 is lost (its subscriber had not matched yet); a re-send of
+    it arrives."""
+
+    def __init__(self, period):
+        super().__init__(period)
+        self.received_first = False
+
+    def spin_once(self, timeout):
+        if self.t == 0.0 and not self.received_first:
+            self.wall += timeout          # nothing arrives, nothing is answered
+        else:
+            super().spin_once(timeout)
+
+    def resend(self):
+        self.samples.append(self.t)
+        self.received_first = True
+
+
+def test_lockstep_loop_resends_a_lost_sample_and_stays_lock_step():
+    g = LossyGraph(0.005)
+    sched = LockstepScheduler(0.005, 0.01, 0.5, duration_s=0.1, resend_s=0.05)
+    sched.run(g.tick, g.spin_once, lambda: g.stamp, lambda: g.count, lambda: g.t,
+              on_event=lambda e, t: g.events.append((e, t)), clock=lambda: g.wall,
+              resend=g.resend)
+    assert sched.resends == 1 and g.samples[:2] == [0.0, 0.0]
+    assert g.events == [] and g.count == 11         # no timed-out wait: every sample answered
+    assert g.wall == pytest.approx(0.05 + 0.011)
+    # without re-sending, the same loss times out and the sim runs on unanswered
+    g = LossyGraph(0.005)
+    g.run(LockstepScheduler(0.005, 0.01, 0.5, duration_s=0.1))
+    assert g.events[0] == ("timed_out", 0.0) and g.wall >= 0.5
+
+
 def test_wait_for_startup_reports_what_is_missing():
     wall = [0.0]
     conds = {"pub": False}

@@ -148,6 +148,11 @@ class SimNode(OutputStageNode):
             self.publish_status()
             self._next_status_s = r.time_s + 1.0 / self.p["status_rate_hz"]
 
+    def resend(self) -> None:
+        """Publish the newest measurement and ground truth again, unchanged (lock-step)."""
+        self.pub_meas.publish(self.msgs.measurement)
+        self.pub_truth.publish(self.msgs.truth)
+
     def _on_timer(self) -> None:
         run_now, skipped = self.catchup.due(time.monotonic())
         if skipped:
@@ -169,7 +174,8 @@ class SimNode(OutputStageNode):
         log = self.get_logger()
         sch.lockstep_session(
             sch.LockstepScheduler(self.period_s, self.p["lockstep_period_s"],
-                              self.p["lockstep_timeout_s"], self.p["duration_s"]),
+                              self.p["lockstep_timeout_s"], self.p["duration_s"],
+                              self.p["lockstep_resend_s"]),
             missing=lambda: sch.startup_missing(   # matched: an earlier answer to t = 0 is lost
                 self.sub_cmd.get_publisher_count() > 0,
                 {t: pub.get_subscription_count() for t, pub in pubs.items()}, wanted,
@@ -178,7 +184,7 @@ class SimNode(OutputStageNode):
             wait_s=self.p["startup_wait_s"], settle_s=self.p["startup_settle_s"],
             tick=self.tick, last_stamp=lambda: self._last_cmd_stamp_s,
             command_count=lambda: self._cmd_count, sim_time=lambda: self.rig.time_s,
-            ok=self.context.ok, info=log.info, warn=log.warning)
+            ok=self.context.ok, info=log.info, warn=log.warning, resend=self.resend)
 
     def on_exit(self) -> int:
         over = self.catchup.overruns if self.catchup is not None else 0
