@@ -222,6 +222,31 @@ class HaselEKF:
         self.last: Estimate | None = None
         self._last_sample: tuple | None = None
 
+    def continued(self, config: EstimatorConfig) -> HaselEKF:
+        """A filter with ``config`` (another ``dt_s``, noise or gate) that goes on from
+        this one's state, covariance, disturbance estimate and time: no restart.
+
+        The rate follower of the estimator node changes ``dt_s`` this way; a restart
+        from the next tip (what a change of the model or of ``prediction`` needs)
+        would throw away the velocity, flux and disturbance estimates each time.
+        Raises EstimatorInputError when ``config`` changes the state layout
+        (``estimate_disturbance``) or the prediction kind.
+        """
+        if (config.estimate_disturbance != self.cfg.estimate_disturbance
+                or config.prediction != self.cfg.prediction):
+            raise EstimatorInputError("a filter can go on under new settings only with the same "
+                                      "prediction and estimate_disturbance; restart it instead")
+        nxt = HaselEKF(self.model, config)
+        if self.time_s is None:
+            return nxt
+        nxt.reset(self.x.copy(), covariance=self.P.copy())
+        nxt.d_u = self.d_u
+        nxt.time_s, nxt.voltage_v, nxt.last = self.time_s, self.voltage_v, self.last
+        nxt._last_sample = self._last_sample
+        if nxt.fast:
+            nxt._lift()
+        return nxt
+
     def initialize_from_measurement(self, tip_m: float, voltage_v: float,
                                     time_s: float | None = None, phi=None) -> None:
         """Restart at the state implied by one sample: equal theta_i matching the tip,

@@ -68,4 +68,7 @@ class SampleRate:
         interval = self.interval_s
         if interval is None or abs(interval - dt_s) <= self.tolerance * dt_s:
             return None
+        # the next advice needs a window measured at the new step (no flapping on a
+        # median that wanders about the tolerance's edge)
+        self._intervals.clear()
         return max(self.resolution_s, round(interval / self.resolution_s) * self.resolution_s)

@@ -196,6 +196,26 @@ def test_a_repeated_sample_is_not_used_twice(step_truth, prediction):
     assert other.tip_m != first.tip_m
 
 
+@pytest.mark.parametrize("prediction", ["fitted_dg", "fast"])
+def test_a_new_step_goes_on_from_the_state(step_truth, prediction):
+    # the node's rate follower changes dt_s mid-run: the filter must go on (same
+    # estimate, same uncertainty), then track at the new step as well as before
+    t, X, tips, V = step_truth
+    ekf = HaselEKF(MODEL, _cfg(prediction=prediction))
+    for k in range(1, 200):
+        e = ekf.step(t[k], tips[k], True, V[k])
+    nxt = ekf.continued(ekf.cfg.replace(dt_s=2 * DT))
+    np.testing.assert_allclose(nxt.x, ekf.x, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(nxt.P, ekf.P, rtol=1e-9, atol=1e-30)
+    assert nxt.d_u == ekf.d_u and nxt.time_s == ekf.time_s and nxt.last is e
+    errs = []
+    for k in range(200, len(t), 2):                 # every other sample at the 2x step
+        errs.append(abs(nxt.step(t[k], tips[k], True, V[k]).tip_m - MODEL.tip_m(X[k])))
+    assert max(errs) < 1e-4, max(errs)
+    with pytest.raises(EstimatorInputError, match="restart"):
+        ekf.continued(ekf.cfg.replace(estimate_disturbance=not ekf.cfg.estimate_disturbance))
+
+
 def test_config_is_validated():
     with pytest.raises(ConfigError, match=r"tip_std_m = -1 m is out of range"):
         EstimatorConfig(tip_std_m=-1.0)

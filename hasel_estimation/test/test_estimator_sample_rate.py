@@ -54,3 +54,20 @@ def test_no_advice_before_min_samples():
 def test_bad_settings(kw):
     with pytest.raises(ValueError):
         SampleRate(**kw)
+
+
+def test_advice_comes_at_most_once_per_window():
+    # a loaded machine: the interval wanders across the 10 % edge block by block; each
+    # advice needs a fresh window (min_samples intervals) measured after the last one
+    rng = np.random.default_rng(5)
+    blocks = [np.full(20, 1e-3 * (1.0 + (0.25 if k % 2 else 0.0))) for k in range(100)]
+    intervals = np.concatenate(blocks) * (1.0 + 0.02 * rng.uniform(-1, 1, 2000))
+    stamps = np.cumsum(intervals)
+    rate, dt, at = SampleRate(), 1e-3, []
+    for k, t in enumerate(stamps):
+        new = rate.add(t, dt)
+        if new is not None:
+            at.append(k)
+            dt = new
+    assert at, "a 25 % change is followed"
+    assert np.all(np.diff(at) >= rate.min_samples), at

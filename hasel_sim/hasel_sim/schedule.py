@@ -130,6 +130,16 @@ class CatchUpTimer:
         self.ticks += run
         return run, skipped
 
+    def scheduled_s(self, run: int) -> list[float]:
+        """Wall times the last ``run`` ticks of :meth:`due` were scheduled at, s: the
+        sample clock of a DAQ. A tick run late in a catch-up is stamped when it was
+        due, not when it ran, so the stamps keep the sensor period under load (the
+        estimator follows the interval between stamps)."""
+        if self.t0 is None:
+            return []
+        first = self.ticks - run + 1
+        return [self.t0 + (first + i) * self.wall_period_s for i in range(run)]
+
     def skip_text(self, skipped: int, sim_time_s: float) -> str:
         """The log line of ``skipped`` ticks lost at ``sim_time_s``."""
         return (f"{skipped} tick(s) late by more than {self._max} periods skipped at t = "

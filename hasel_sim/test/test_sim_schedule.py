@@ -2,6 +2,7 @@
 scheduler, startup gate and the disturbance queue."""
 import math
 
+import numpy as np
 import pytest
 
 from hasel_sim.disturbances import DisturbanceError, DisturbanceQueue
@@ -57,6 +58,18 @@ def test_catchup_late_callback_runs_every_due_tick():
     assert t.ticks == 9
     # sim ticks keep the wall schedule: after the catch-up one tick per period again
     assert t.due(0.0095) == (1, 0)
+
+
+def test_catchup_ticks_are_stamped_when_they_were_due():
+    # a DAQ's sample clock: a late callback's ticks keep the period in their stamps
+    t = CatchUpTimer(0.001, 20)
+    t.due(5.0)
+    assert t.scheduled_s(1) == [pytest.approx(5.0)]
+    run, _ = t.due(5.0085)
+    assert np.diff([5.0] + t.scheduled_s(run)) == pytest.approx([0.001] * run)
+    run, skipped = t.due(5.3005)          # after a stall the skipped ticks leave a gap
+    due = t.scheduled_s(run)
+    assert skipped == 272 and due[0] == pytest.approx(5.281) and due[-1] == pytest.approx(5.3)
 
 
 def test_catchup_beyond_max_skips_and_counts_overruns():

@@ -5,8 +5,9 @@ publishes ``hasel/state_estimate`` (StateEstimate) once per measurement, with
 ``measurement_stamp`` = the measurement's stamp (names: :mod:`hasel_ros.names`).
 The filter is :class:`hasel_estimation.ekf.HaselEKF`; its settings are ROS
 parameters declared from :data:`hasel_estimation.config.PARAMETERS` (ranges in
-the descriptors, validated again on every set). A change of any setting rebuilds
-the filter, which restarts from the next measurement.
+the descriptors, validated again on every set). A change of a setting goes on
+from the filter's state (:meth:`HaselEKF.continued`); a change of ``prediction``
+or ``estimate_disturbance`` restarts the filter from the next measurement.
 
 The filter's step follows the measurement rate (``follow_measurement_rate``,
 :class:`hasel_estimation.sample_rate.SampleRate`): when the measured interval
@@ -117,8 +118,12 @@ class EstimatorNode(Node):
                 cfg = self.cfg.replace(**changes)
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-            self.cfg, self.ekf, self._fresh = cfg, HaselEKF(self.model, cfg), True
-            self.get_logger().info(f"settings changed ({changes}): filter restarted")
+            try:    # the same layout and prediction: go on from the state (e.g. a new dt_s)
+                self.cfg, self.ekf = cfg, self.ekf.continued(cfg)
+                self.get_logger().info(f"settings changed ({changes}): the filter goes on")
+            except EstimatorInputError:
+                self.cfg, self.ekf, self._fresh = cfg, HaselEKF(self.model, cfg), True
+                self.get_logger().info(f"settings changed ({changes}): filter restarted")
         return SetParametersResult(successful=True)
 
     def _follow_rate(self, t: float) -> None:

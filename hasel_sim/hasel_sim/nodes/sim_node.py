@@ -49,6 +49,7 @@ class SimNode(OutputStageNode):
         self.init_output_stage(self.rig.guard, p, count_publishers_on_status=True)
         self.msgs = TickMessages(model.n, model.layout.slices, p["frame_id"])
         self._t0_mono = time.monotonic()
+        self._due_s: float | None = None   # wall time the running timer tick was due
         self._last_cmd_stamp_s, self._cmd_count, self._published = -math.inf, 0, 0
         self._next_status_s = 0.0
         self.finished = threading.Event()   # duration_s reached (paced modes): stop spinning
@@ -98,8 +99,11 @@ class SimNode(OutputStageNode):
     def _set_stamp(self, stamp, t_sim: float) -> None:
         if self.sim_stamps:
             set_stamp(stamp, t_sim)
-        else:
-            stamp.sec, stamp.nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
+            return
+        now_ns = self.get_clock().now().nanoseconds
+        if self._due_s is not None:   # a timer tick: when it was due (a DAQ's sample clock)
+            now_ns -= max(0, int((time.monotonic() - self._due_s) * 1e9))
+        stamp.sec, stamp.nanosec = divmod(now_ns, 1_000_000_000)
 
     def _publish_clock(self, t_s: float) -> None:
         c = Clock()
@@ -158,11 +162,13 @@ class SimNode(OutputStageNode):
         if skipped:
             self.get_logger().warning(self.catchup.skip_text(skipped, self.rig.time_s),
                                       throttle_duration_sec=1.0)
-        for _ in range(run_now):
+        for due_s in self.catchup.scheduled_s(run_now):
             if self.p["duration_s"] and self.rig.time_s >= self.p["duration_s"] - 1e-9:
                 self.finished.set()   # the spin loop returns: exit 0
                 return
+            self._due_s = due_s
             self.tick()
+        self._due_s = None
 
     def run_lockstep(self, executor) -> None:
         """Advance as fast as the controller answers (:func:`lockstep_session`)."""
