@@ -174,12 +174,15 @@ class LockstepScheduler:
     duration_s : float
         Stop after this much sim time, s; 0 = never.
     resend_s : float
-        While waiting, re-send the newest sample (``resend()`` of :meth:`run`) every ``resend_s``
-        of wall time without an answer, s; 0 = never. A sample published before a
-        subscriber's side of the discovery had matched is lost (the sim's side had:
-        seen in CI, the answer to t = 0 never came); the repeat makes the loop go on
-        instead of running on without waiting. The estimator does not use a repeated
-        sample twice (``HaselEKF.step``).
+        While waiting for the answer to the first sample (t = 0), re-send it
+        (``resend()`` of :meth:`run`) every ``resend_s`` of wall time, s; 0 = never.
+        A sample published before a subscriber's side of the discovery had matched
+        is lost (the sim's side had: seen in CI, the answer to t = 0 never came, the
+        wait timed out and the sim ran on); the repeat keeps the loop lock-step.
+        Only the first sample is re-sent: later ones go over links both sides have
+        matched, and a repeat there would put a duplicate into every record taken
+        under load. The estimator does not use a repeated sample twice
+        (``HaselEKF.step``).
     """
 
     def __init__(self, period_s: float, lockstep_period_s: float, timeout_s: float,
@@ -266,7 +269,8 @@ class LockstepScheduler:
             for _ in range(n):
                 tick(True)
             t_end, limit = sim_time(), clock() + self.wait_budget_s()
-            resend_at = clock() + self.resend_s if self.resend_s > 0 and resend else math.inf
+            resend_at = (clock() + self.resend_s if n == 0 and self.resend_s > 0 and resend
+                         else math.inf)
             while not self.answered(last_stamp(), t_end):
                 now = clock()
                 if now >= limit:

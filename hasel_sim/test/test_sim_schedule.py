@@ -294,6 +294,18 @@ def test_lockstep_loop_resends_a_lost_sample_and_stays_lock_step():
     assert g.events[0] == ("timed_out", 0.0) and g.wall >= 0.5
 
 
+def test_lockstep_loop_resends_only_the_first_sample():
+    # later samples go over matched links: a slow answer there is waited for, not re-sent
+    g = FakeGraph(0.01, alive=lambda t: not (0.3 < t < 0.6))
+    resent = []
+    sched = LockstepScheduler(0.01, 0.01, 0.2, duration_s=1.0, resend_s=0.05)
+    sched.run(g.tick, g.spin_once, lambda: g.stamp, lambda: g.count, lambda: g.t,
+              on_event=lambda e, t: g.events.append((e, t)), clock=lambda: g.wall,
+              resend=lambda: resent.append(g.t))
+    assert resent == [] and sched.resends == 0
+    assert g.events[0] == ("timed_out", pytest.approx(0.31))
+
+
 def test_wait_for_startup_reports_what_is_missing():
     wall = [0.0]
     conds = {"pub": False}

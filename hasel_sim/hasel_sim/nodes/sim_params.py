@@ -30,9 +30,9 @@ PARAMETERS = {
                           "controller (= its period), s", (1e-4, 1.0), True),
     "lockstep_timeout_s": (0.2, "lock-step mode: longest wall-time wait for a command, s",
                            (0.0, 60.0), True),
-    "lockstep_resend_s": (0.05, "lock-step mode: re-send the newest sample every this long "
-                          "(wall) while no command answers it (a sample lost in discovery), "
-                          "s; 0 = never", (0.0, 60.0), True),
+    "lockstep_resend_s": (0.05, "lock-step mode: re-send the first sample (t = 0) every this "
+                          "long (wall) until a command answers it (a sample lost in "
+                          "discovery), s; 0 = never", (0.0, 60.0), True),
     "startup_wait_s": (10.0, "lock-step mode: wait at most this long (wall) for the startup "
                        "conditions (a matched publisher on hasel/voltage_command, "
                        "startup_subscribers, startup_ready_topics) before sim time starts, "
