@@ -82,9 +82,10 @@ def test_hidden_effect_is_named(tmp_path, kind, seed):
 #: missed at +-20 % base spread (measured on this branch, docs/diagnosis.md): every draw.
 #: leakage x2 and tip load 28365615 "unexplained: no candidate passes"; tip load 687101529
 #: "ambiguous between sensor_latency and sensor_averaging"; friction 392428666 named with F_c
-#: outside 0.5-2x the truth; friction 501725625 "unexplained" (+2.33 pp, residual still
-#: structured).
-_MISSED_WITH_SPREAD = set(CASES)
+#: outside 0.5-2x the truth. Friction 501725625 was "unexplained" (+2.33 pp, residual still
+#: structured) until the two leading candidates were polished before the verdict
+#: (diagnose.POLISH_NFEV): it is named now.
+_MISSED_WITH_SPREAD = set(CASES) - {("friction", 501725625)}
 
 
 @pytest.mark.parametrize("kind,seed", [

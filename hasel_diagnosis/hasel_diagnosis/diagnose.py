@@ -30,6 +30,10 @@ COST_RANK = {"slew_limit": 9, "amplifier_bandwidth": 8, "retention": 7, "creep":
              "tip_load": 5, "leakage": 4}
 #: at most this many plausible candidates lend their base parameters to a baseline refit.
 MAX_REFITS = 3
+#: the two leading candidates are polished with this many more evaluations before the
+#: verdict (docs/diagnosis.md, "Polish of the leaders")
+POLISH_NFEV = 30
+POLISHED = 2
 
 
 def noise_rms(y):
@@ -67,6 +71,15 @@ def _fit_one(args):
     t0 = time.perf_counter()
     res = fit_candidate(data, baseline, name, free=free, nominal=nominal)
     return name, res, time.perf_counter() - t0
+
+
+def _polish(args):
+    """A longer joint fit of one candidate from its own fitted parameters."""
+    data, res, free, nfev = args
+    ext = {k: v for k, v in res.params.items() if "." in k}
+    out = fit(data, res.base, res.candidate, start={}, free=free, max_nfev=nfev, start_ext=ext)
+    out.nfev += res.nfev
+    return out if out.sse_est < res.sse_est else res
 
 
 def _refit(args):
@@ -173,6 +186,19 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
             diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                             base.y_sim[data.val], noise_rms_m=sigma)
             white_before = diag_before["whiteness"]["white"]
+            decision = rank(base, results, white_before, noise_floor_pct=floor)
+        # The candidate fits end after a 6-evaluation joint polish (the 60 s budget of a
+        # whole diagnosis): enough to rank, not to judge the winner's leftover residual
+        # (rule 5). The two leaders, winner and runner-up alike, go on from where they
+        # stopped, so that their separation (rule 4) is measured between equals.
+        lead = [nme for nme in decision["ranking"][:POLISHED] if nme in results]
+        if lead and not skipped:
+            jobs = [(data, results[nme], free, POLISH_NFEV) for nme in lead]
+            polished = list(pool.map(_polish, jobs)) if pool else [_polish(j) for j in jobs]
+            for nme, res in zip(lead, polished, strict=True):
+                if res is not results[nme]:
+                    say(f"  {nme} polished: validation fit {res.fit_validation_pct:.2f} %")
+                results[nme] = res
             decision = rank(base, results, white_before, noise_floor_pct=floor)
         # rule 6: the base model with its fixed circuit parameters refitted too
         if decision["cause"] and extra and refit_baseline:
