@@ -10,8 +10,10 @@ Starts the graph as separate processes with no real-time priority, as a user's
   and the controller -- the processes ``rig.launch.py`` starts, without the recorder.
 
 It sets the tip to ``--setpoint-m``, lets ``--settle-s`` pass, then holds for
-``--seconds`` and watches the output status, the controller status and the
-measurements from a probe process. Nothing else stops the output in this run,
+``--seconds`` and watches the output status and the controller status (its
+estimated tip, ~50-100 Hz) from a probe process. The probe does not subscribe to the
+1 kHz measurements: a Python callback per sample took 37 % of a core, which a user's
+graph does not pay. Nothing else stops the output in this run,
 so every fault is spurious. The in-run baseline is the hold's length: faults
 per minute and the fraction of the hold the controller spent outside ``running``.
 
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import os
 import socket
 import sys
@@ -48,6 +51,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=600.0, help="length of the hold, s")
     ap.add_argument("--settle-s", type=float, default=5.0, help="time to reach the setpoint, s")
     ap.add_argument("--setpoint-m", type=float, default=0.02)
+    ap.add_argument("--logs", action="store_true", help="print each process's warnings at the end")
     args = ap.parse_args()
     if args.seconds <= 0 or args.settle_s < 0:
         ap.error("--seconds must be > 0 and --settle-s >= 0")
@@ -58,7 +62,7 @@ def main() -> int:
     from rclpy.qos import QoSProfile
     from std_srvs.srv import Trigger
 
-    from hasel_interfaces.msg import ControllerStatus, OutputStatus, RigMeasurement
+    from hasel_interfaces.msg import ControllerStatus, OutputStatus
     from hasel_interfaces.srv import SetTipPosition
     from hasel_ros import names
 
@@ -111,16 +115,13 @@ def main() -> int:
                     state["mode_changes"][m.mode] += 1
                 state["mode"], state["t_mode"] = m.mode, now
                 counts["ctl"] += 1
-
-            def on_meas(m):
-                counts["meas"] += 1
-                if state["holding"] and m.tip_valid:
+                if state["holding"] and math.isfinite(m.tip_m):
                     state["tips"].append(m.tip_m)
+
 
             q = QoSProfile(depth=100)
             node.create_subscription(OutputStatus, names.absolute(names.OUTPUT_STATUS), on_status, q)
             node.create_subscription(ControllerStatus, names.absolute(names.CONTROLLER_STATUS), on_ctl, q)
-            node.create_subscription(RigMeasurement, names.absolute(names.MEASUREMENT), on_meas, q)
 
             if args.rig == "emulator":
                 procs[1].wait_for_line("DAQ link up", timeout=60)
@@ -153,14 +154,20 @@ def main() -> int:
         for p in reversed(procs):
             p.stop()
         lease.release()
+    if args.logs:
+        for p in procs:
+            lines = [ln for ln in p.output().splitlines() if "WARN" in ln or "ERROR" in ln
+                     or "published" in ln or "settings changed" in ln]
+            print(f"--- {p.name}: {len(lines)} warning/summary line(s), the last 12:")
+            print("\n".join(lines[-12:]))
     tips = state["tips"]
     print(f"rig: {args.rig}; hold {hold_s:.0f} s at {args.setpoint_m * 100:g} cm, plain processes, "
           f"no real-time priority; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print(f"measurements {counts['meas'] / hold_s:.0f} Hz, controller status {counts['ctl'] / hold_s:.1f} Hz")
+    print(f"controller status {counts['ctl'] / hold_s:.1f} Hz")
     if tips:
         err = [abs(t - args.setpoint_m) for t in tips]
-        print(f"tip: mean {sum(tips) / len(tips) * 1e3:.3f} mm, max |error| {max(err) * 1e3:.3f} mm "
-              f"over {len(tips)} samples")
+        print(f"tip (the estimate's, from the controller status): mean {sum(tips) / len(tips) * 1e3:.3f} "
+              f"mm, max |error| {max(err) * 1e3:.3f} mm over {len(tips)} statuses")
     print(f"controller mode changes during the hold: {dict(state['mode_changes']) or 'none'}; "
           f"outside 'running' {100 * state['not_running_s'] / hold_s:.2f} % of the hold")
     for t, why in state["faults"]:

@@ -16,7 +16,10 @@ import math
 from collections import deque
 from statistics import median
 
-__all__ = ["SampleRate"]
+__all__ = ["MULTIPLE", "SampleRate"]
+
+#: intervals of this many times the window's 10th percentile or more are dropouts
+MULTIPLE = 1.5
 
 
 class SampleRate:
@@ -50,10 +53,21 @@ class SampleRate:
 
     @property
     def interval_s(self) -> float | None:
-        """Median interval (None before ``min_samples`` intervals)."""
+        """The sample period: the median of the window's intervals, leaving out those of
+        :data:`MULTIPLE` times the 10th percentile or more (None before ``min_samples``
+        intervals).
+
+        A dropped sample leaves an interval of two periods or more: a subscriber that fell
+        behind drops the oldest of its queue (``qos.MEASUREMENT``), so a loaded estimator
+        sees runs of them. With the plain median, a run of drops over half the window
+        moved the "period" to 1.5-2 ms on a 1 kHz stream, every 50 ms of a hold (issue
+        19); the filter then stepped 1.5 ms over 1 ms intervals. Jitter of +-15 % stays
+        below the cut, so a jittery stream keeps its median."""
         if len(self._intervals) < self.min_samples:
             return None
-        return median(self._intervals)
+        xs = sorted(self._intervals)
+        cut = MULTIPLE * xs[len(xs) // 10]
+        return median([x for x in xs if x < cut])
 
     def add(self, stamp_s: float, dt_s: float) -> float | None:
         """Record a sample stamped ``stamp_s``; return the step to use instead of

@@ -71,3 +71,22 @@ def test_advice_comes_at_most_once_per_window():
             dt = new
     assert at, "a 25 % change is followed"
     assert np.all(np.diff(at) >= rate.min_samples), at
+
+
+@pytest.mark.parametrize("drop_fraction", [0.3, 0.6])
+def test_runs_of_dropped_samples_do_not_change_the_period(drop_fraction):
+    # a subscriber that falls behind loses runs of samples: 2-4 ms gaps in a 1 kHz stream,
+    # sometimes for most of a window; the period is still 1 ms
+    rng = np.random.default_rng(11)
+    t, stamps = 0.0, []
+    for k in range(4000):
+        t += 1e-3 * (1.0 + 0.02 * rng.uniform(-1, 1))
+        burst = (k // 100) % 2 == 1                   # every other 100 ms: heavy drops
+        if not (burst and rng.uniform() < drop_fraction):
+            stamps.append(t)
+    gaps = np.diff(stamps)
+    # the stream really has runs of drops: a plain median over 64 intervals moves > 10 %
+    plain = max(np.median(gaps[i:i + 64]) for i in range(0, gaps.size - 64, 16))
+    assert plain > 1.1e-3 or drop_fraction < 0.5
+    dt, advice = feed(SampleRate(), stamps, 1e-3)
+    assert advice == [] and dt == 1e-3
