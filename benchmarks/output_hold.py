@@ -52,6 +52,8 @@ def main() -> int:
     ap.add_argument("--settle-s", type=float, default=5.0, help="time to reach the setpoint, s")
     ap.add_argument("--setpoint-m", type=float, default=0.02)
     ap.add_argument("--logs", action="store_true", help="print each process's warnings at the end")
+    ap.add_argument("--estimator-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="an estimator parameter (repeatable), e.g. dt_s:=0.002")
     args = ap.parse_args()
     if args.seconds <= 0 or args.settle_s < 0:
         ap.error("--seconds must be > 0 and --settle-s >= 0")
@@ -80,12 +82,13 @@ def main() -> int:
             port = _free_port()
             procs.append(launch_executable(env, "hasel_daq_emulator", name="emulator",
                                            args=["--port", str(port), "--plant", "model"]))
-            time.sleep(1.0)
+            procs[-1].wait_for_line("hasel_daq_emulator listening", timeout=60)
             procs.append(launch_executable(env, "hasel_driver", name="driver", args=[
                 "--ros-args", "--params-file", cfg["hasel_driver"], "-p", "daq_host:=127.0.0.1",
                 "-p", f"daq_port:={port}"]))
         procs.append(launch_executable(env, "hasel_estimator", name="estimator", args=[
-            "--ros-args", "--params-file", cfg["hasel_estimation"]]))
+            "--ros-args", "--params-file", cfg["hasel_estimation"],
+            *[a for p in args.estimator_param for a in ("-p", p)]]))
         procs.append(launch_executable(env, "hasel_controller", name="controller", args=[
             "--ros-args", "--params-file", cfg["hasel_control"]]))
         procs[-1].wait_for_line("hasel_controller READY", timeout=120)
@@ -96,7 +99,7 @@ def main() -> int:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             counts = collections.Counter()
-            state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [],
+            state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [], "volts": [], "ages": [],
                      "mode_changes": collections.Counter(), "not_running_s": 0.0, "t_mode": None,
                      "t0": 0.0}
 
@@ -117,6 +120,10 @@ def main() -> int:
                 counts["ctl"] += 1
                 if state["holding"] and math.isfinite(m.tip_m):
                     state["tips"].append(m.tip_m)
+                    state["volts"].append(m.voltage_v)
+                    if m.estimate_age_s >= 0:
+                        state["ages"].append(m.estimate_age_s)
+                    counts["saturated"] += bool(m.saturated)
 
 
             q = QoSProfile(depth=100)
@@ -168,6 +175,16 @@ def main() -> int:
         err = [abs(t - args.setpoint_m) for t in tips]
         print(f"tip (the estimate's, from the controller status): mean {sum(tips) / len(tips) * 1e3:.3f} "
               f"mm, max |error| {max(err) * 1e3:.3f} mm over {len(tips)} statuses")
+        mean = sum(tips) / len(tips)
+        sd = math.sqrt(sum((t - mean) ** 2 for t in tips) / len(tips))
+        v = state["volts"]
+        print(f"tip std {sd * 1e3:.3f} mm; command mean {sum(v) / len(v):.0f} V, min {min(v):.0f} V, "
+              f"max {max(v):.0f} V, saturated in {100 * counts['saturated'] / len(v):.1f} % of statuses")
+    ages = sorted(state["ages"])
+    if ages:
+        q = [ages[min(len(ages) - 1, int(f * len(ages)))] * 1e3 for f in (0.5, 0.9, 0.99)]
+        print(f"estimate age at the controller: median {q[0]:.1f} ms, p90 {q[1]:.1f} ms, "
+              f"p99 {q[2]:.1f} ms, max {ages[-1] * 1e3:.1f} ms")
     print(f"controller mode changes during the hold: {dict(state['mode_changes']) or 'none'}; "
           f"outside 'running' {100 * state['not_running_s'] / hold_s:.2f} % of the hold")
     for t, why in state["faults"]:

@@ -85,7 +85,11 @@ class FirstOrderPlant:
 def make_plant(kind: str = "auto"):
     """The plant behind the emulator -- the one place to change.
 
-    ``"model"``: ``hasel_model.Plant(HaselModel(HaselParameters.default()))``;
+    ``"model"``: ``hasel_model.Plant(HaselModel(HaselParameters.default()),
+    method="fast")`` (the compiled fast path the sim runs for a base model, ~20 us per
+    ms of plant time; the structure-preserving DG at 1-3 ms per ms fell 3-4x behind
+    real time next to a driver, EKF and controller on 2 cores, issue 19, and the
+    closed loop then saw a plant 4x slower than the real one);
     ``"first-order"``: :class:`FirstOrderPlant`; ``"auto"``: the model when
     hasel_model provides it, else the stand-in. (In-process objects; the
     emulator runs the model in a child process, see :class:`ProcessPlant`.)
@@ -97,7 +101,7 @@ def make_plant(kind: str = "auto"):
             if kind == "model":
                 raise
         else:
-            return Plant(HaselModel(HaselParameters.default()))
+            return Plant(HaselModel(HaselParameters.default()), method="fast")
     if kind in ("first-order", "auto"):
         return FirstOrderPlant()
     raise ValueError(f"unknown plant kind {kind!r}")

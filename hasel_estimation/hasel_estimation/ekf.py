@@ -165,8 +165,14 @@ class HaselEKF:
             self._Qd_const[k, k] = cfg.flux_noise_wb_per_rt_s ** 2 * cfg.dt_s
             if cfg.estimate_disturbance:
                 self._Qd_const[-1, -1] = cfg.disturbance_rate_nm_per_rt_s ** 2 * cfg.dt_s
+            self._Qd_rate = self._Qd_const / cfg.dt_s     # per second of prediction
             self._F = np.eye(self.nr)
         self.reset(x0)
+
+    def _set_step(self, h: float) -> None:
+        """Predict in steps of ``h`` from now on (fast prediction only)."""
+        self.lin.set_step(h)
+        self._Qd_const = self._Qd_rate * h
 
     # ------------------------------------------------------------ set-up
     def initial_covariance(self, x) -> np.ndarray:
@@ -493,6 +499,7 @@ class HaselEKF:
         if U is None:
             flags.add("voltage_invalid")
             U = self.voltage_v
+        h = cfg.dt_s
         if self.time_s is None:
             steps = 1
         else:
@@ -501,7 +508,14 @@ class HaselEKF:
             if steps > cfg.max_gap_steps:
                 flags.add("gap")
                 steps = cfg.max_gap_steps
+            elif self.fast and gap > 0 and abs(gap - steps) > STEP_SLACK * max(steps, 1):
+                # an interval that is not a whole number of steps (a polled DAQ's
+                # jitter): equal steps of at most dt_s that end at the sample's time
+                steps = math.ceil(gap)
+                h = (t - self.time_s) / steps
         if steps > 0:
+            if h != self.lin.h:
+                self._set_step(h)
             flags |= self.predict(U, steps)
         self.voltage_v = U
         self.time_s = t
@@ -608,6 +622,11 @@ class HaselEKF:
             disturbance_nm=float(self.d_u) if self.cfg.estimate_disturbance else 0.0,
             disturbance_std_nm=float(d[-1]) if self.cfg.estimate_disturbance else 0.0,
             nis=float(nis), status=status, diverged=bool(diverged), full_covariance=P.copy())
+
+
+#: an interval within this fraction (per step) of a whole number of dt_s steps is
+#: predicted in whole steps; others, with ``prediction = "fast"``, in equal shorter steps
+STEP_SLACK = 0.02
 
 
 def _same_sample(a: tuple, b: tuple | None) -> bool:

@@ -216,6 +216,37 @@ def test_a_new_step_goes_on_from_the_state(step_truth, prediction):
         ekf.continued(ekf.cfg.replace(estimate_disturbance=not ekf.cfg.estimate_disturbance))
 
 
+@pytest.fixture(scope="module")
+def fine_truth():
+    """A voltage staircase on a 0.5 ms grid, 1.2 s: samples can be taken at irregular
+    multiples of 0.5 ms."""
+    return truth_run(lambda k: 8862.0 if k * 5e-4 >= 0.02 else (4000.0 if k * 5e-4 > 0.6 else 0.0),
+                     1.2, 5e-4)
+
+
+def test_a_jittery_stream_is_predicted_to_each_sample_time(fine_truth):
+    # a polled DAQ at ~500 Hz (intervals 1.5-2.5 ms) against dt_s = 1 ms: whole steps
+    # would predict 2 ms over every 1.5 ms interval (and 3 over 2.5); the fast
+    # prediction ends each interval at the sample's own time instead
+    t, X, tips, V = fine_truth
+    rng = np.random.default_rng(2)
+    idx, k = [1], 1
+    while True:
+        k += int(rng.integers(3, 6))                 # 1.5, 2.0 or 2.5 ms
+        if k >= t.size:
+            break
+        idx.append(k)
+    ekf = HaselEKF(MODEL, EstimatorConfig(dt_s=1e-3, prediction="fast"))
+    errs, status = [], set()
+    for k in idx:
+        e = ekf.step(t[k], tips[k] + rng.normal(0, 1e-5), True, V[k])
+        status |= set(e.status.split("+"))
+        if t[k] > 0.1:
+            errs.append(abs(e.tip_m - MODEL.tip_m(X[k])))
+    assert "diverged" not in status and ekf.lin.h <= 1e-3
+    assert max(errs) < 1e-4, max(errs)
+
+
 def test_config_is_validated():
     with pytest.raises(ConfigError, match=r"tip_std_m = -1 m is out of range"):
         EstimatorConfig(tip_std_m=-1.0)

@@ -37,14 +37,15 @@ def _reliable(depth: int, durability=DurabilityPolicy.VOLATILE) -> QoSProfile:
 #: benchmarks/graph_latency.py (docs/graph.md, "Latency").
 _DEEP = _reliable(1000)
 
-#: Measurements. Reliable, keep-last 20 (20 ms at 1 kHz): the estimator uses every
-#: sample while it keeps up, and when it falls behind it works on the newest ones and
-#: predicts over the dropped ones (whole steps, docs/estimation.md), instead of working
-#: through a backlog whose estimates are all late. With 200 (issue 19, a 2-core machine
-#: running sim, EKF and controller at 1 kHz as plain processes) the estimates came
-#: 50-200 ms late and the controller was "stale" for 67-98 % of a hold. The recorder
-#: has its own deep QoS (recorder_qos): it keeps every sample.
-MEASUREMENT = QosPair(pub=_DEEP, sub=_reliable(20))
+#: Measurements. Reliable, keep-last 5 (5 ms at 1 kHz, 10 ms at 500 Hz): the estimator
+#: uses every sample while it keeps up, and when it falls behind it works on the newest
+#: ones and predicts over the dropped ones (docs/estimation.md), instead of working
+#: through a backlog whose estimates are all late. Issue 19, a 2-core machine running
+#: the graph as plain processes: with 200 the estimates came 50-200 ms late and the
+#: controller was "stale" (> 50 ms) for 67-98 % of a sim hold; with 20, a saturated
+#: estimator behind the 500 Hz driver ran a full queue behind (median age 48 ms). The
+#: recorder has its own deep QoS (recorder_qos): it keeps every sample.
+MEASUREMENT = QosPair(pub=_DEEP, sub=_reliable(5))
 #: Commands. Subscriber best effort (compatible with reliable and best-effort
 #: publishers alike; a lost command is what the output's watchdog is for), depth 10.
 VOLTAGE_COMMAND = QosPair(
