@@ -99,9 +99,9 @@ def main() -> int:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             counts = collections.Counter()
-            state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [], "volts": [], "ages": [],
-                     "mode_changes": collections.Counter(), "not_running_s": 0.0, "t_mode": None,
-                     "t0": 0.0}
+            state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [],
+                     "volts": [], "ages": [], "mode_changes": collections.Counter(),
+                     "not_running_s": 0.0, "t_mode": None, "t0": 0.0}
 
             def on_status(m):
                 if m.fault and not state["fault"] and state["holding"]:
