@@ -400,15 +400,18 @@ def _wandered(ident: dict | None, truth: dict) -> str:
 
 def _truth_table(truth: dict, ident: dict | None, diag: dict | None) -> list:
     """Markdown rows: drawn truth beside what identification and diagnosis found."""
-    rows = ["| | nominal (start) | truth (drawn) | identified |", "|---|---|---|---|"]
+    rows = ["| | nominal (start) | truth (drawn) | identified (base model) | diagnosis (extended "
+            "model) |", "|---|---|---|---|---|"]
     vals = (ident or {}).get("parameters", {})
+    eff = truth["effect"]
+    found = (diag or {}).get("cause")
+    ext = ((diag or {}).get("candidates") or {}).get(found or "", {}).get("params") or {}
     for k in DRAWN:
         got = vals.get(k)
         got_s = f"{float(np.mean(got)):.4g}" if got is not None else "(not fitted)"
+        ext_s = f"{float(ext[k]):.4g}" if k in ext else "-"
         rows.append(f"| {k} | {truth['nominal'][k]:.4g} | {truth['values'][k]:.4g} "
-                    f"(x{truth['factors'][k]:.3f}) | {got_s} |")
-    eff = truth["effect"]
-    found = (diag or {}).get("cause")
+                    f"(x{truth['factors'][k]:.3f}) | {got_s} | {ext_s} |")
     rows += ["", "| effect | truth | diagnosis |", "|---|---|---|",
              f"| name | {eff} | {found or 'none named'} ({(diag or {}).get('verdict', 'no verdict')}) |"]
     cand = ((diag or {}).get("candidates") or {}).get(found or "", {})
