@@ -297,6 +297,9 @@ class ReducedStepLinearization:
         Step size, s.
     """
 
+    #: the step size, s (:meth:`set_step`)
+    h: float
+
     def __init__(self, model: HaselModel, dt_s: float):
         _check_base_model(model)
         self.model = model
