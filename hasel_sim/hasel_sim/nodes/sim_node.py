@@ -26,6 +26,7 @@ from hasel_ros.wire import read_voltage_command
 
 from .. import schedule as sch
 from ..disturbances import DisturbanceError
+from .sim_lockstep import run_lockstep
 from .sim_messages import TickMessages
 from .sim_params import PARAMETERS, build_rig, sensor_parameters
 
@@ -170,28 +171,6 @@ class SimNode(OutputStageNode):
             self.tick()
         self._due_s = None
 
-    def run_lockstep(self, executor) -> None:
-        """Advance as fast as the controller answers (:func:`lockstep_session`)."""
-        # keyed by the resolved names; an entry may be relative (resolved in our namespace)
-        pubs = {p.topic_name: p for p in (self.pub_meas, self.pub_truth, self.pub_status,
-                                          self.pub_clock)}
-        wanted = sch.parse_startup_subscribers(self.p["startup_subscribers"], pubs, lambda t: (
-            names.absolute(t, self.get_namespace())))
-        log = self.get_logger()
-        sch.lockstep_session(
-            sch.LockstepScheduler(self.period_s, self.p["lockstep_period_s"],
-                              self.p["lockstep_timeout_s"], self.p["duration_s"],
-                              self.p["lockstep_resend_s"]),
-            missing=lambda: sch.startup_missing(   # matched: an earlier answer to t = 0 is lost
-                self.sub_cmd.get_publisher_count() > 0,
-                {t: pub.get_subscription_count() for t, pub in pubs.items()}, wanted,
-                self.ready_flags),
-            spin_once=lambda timeout_s: executor.spin_once(timeout_sec=timeout_s),
-            wait_s=self.p["startup_wait_s"], settle_s=self.p["startup_settle_s"],
-            tick=self.tick, last_stamp=lambda: self._last_cmd_stamp_s,
-            command_count=lambda: self._cmd_count, sim_time=lambda: self.rig.time_s,
-            ok=self.context.ok, info=log.info, warn=log.warning, resend=self.resend)
-
     def on_exit(self) -> int:
         over = self.catchup.overruns if self.catchup is not None else 0
         for line in self.rig.exit_notes() + [f"{over} tick(s) skipped (more than "
@@ -204,7 +183,7 @@ class SimNode(OutputStageNode):
 
 def main(args=None) -> int:
     return run(SimNode, "hasel_sim", args, spin_with=lambda node, executor: (
-        node.run_lockstep(executor) if node.lockstep
+        run_lockstep(node, executor) if node.lockstep
         else spin(executor, node.context, stop=node.finished)))
 
 
