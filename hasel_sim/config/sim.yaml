@@ -13,6 +13,7 @@
     publish_clock: false                # publish /clock (sim time) and stamp with sim time; forced on when real_time_factor != 1
     lockstep_period_s: 0.002            # lock-step mode: sim time advanced between waits for the controller (= its period), s
     lockstep_timeout_s: 0.2             # lock-step mode: longest wall-time wait for a command, s
+    lockstep_resend_s: 0.05             # lock-step mode: re-send the sample at t = 0 this often until a command answers it (lost in discovery), s; 0 = never
     startup_wait_s: 10.0                # lock-step mode: longest wall-time wait for the startup conditions (command publisher, startup_subscribers, startup_ready_topics), then start anyway (logged), s
     startup_settle_s: 1.0               # lock-step mode: settle time after the startup conditions hold, s (0.3 lost the first commands in the bag once on a loaded CI run)
     duration_s: 0.0                     # stop and exit after this much sim time, s; 0 = run until stopped
