@@ -35,7 +35,8 @@ def test_estimator_step_follows_a_500_hz_measurement_stream():
 
     with DomainLease() as lease:
         proc = launch_executable(ros_env(lease.domain_id), "hasel_estimator",
-                                 ["--ros-args", "-p", "prediction:=exponential_euler"])
+                                 ["--ros-args", "-p", "prediction:=exponential_euler",
+                                  "-p", "measurement_depth:=500"])   # every one of the burst
         try:
             proc.wait_for_line("hasel_estimator READY", timeout=120)
             with ros_context(lease.domain_id) as ctx:

@@ -9,6 +9,7 @@
     model_file: ""                  # read-only, deprecated: the old name of parameters_file
     follow_measurement_rate: true   # read-only: dt_s follows the measured interval between measurements
     publish_covariance: false       # read-only: also send the 5n x 5n covariance
+    measurement_depth: 5            # read-only: measurements queued while the filter works; older ones are dropped and predicted over
     dt_s: 0.001                             # s
     tip_std_m: 1.0e-05                       # m
     voltage_std_v: 5.0                      # V

@@ -34,7 +34,8 @@ def test_node_estimates_each_measurement_and_survives_bad_ones():
     with DomainLease() as lease:
         proc = launch_executable(ros_env(lease.domain_id), "hasel_estimator",
                                  ["--ros-args", "--params-file", PARAMS_FILE,
-                                  "-p", "prediction:=exponential_euler"])
+                                  "-p", "prediction:=exponential_euler",
+                                  "-p", "measurement_depth:=100"])   # every one of the burst
         try:
             proc.wait_for_line("READY", timeout=60)
             with ros_context(lease.domain_id) as ctx:

@@ -25,6 +25,7 @@ Run::
 """
 from __future__ import annotations
 
+import copy
 import sys
 
 import numpy as np
@@ -51,6 +52,9 @@ NODE_PARAMETERS = {
     "publish_covariance": (False, "also send the full 5n x 5n covariance", None, True),
     "follow_measurement_rate": (True, "set dt_s to the measured interval between measurements "
                                 "when they differ by more than 10 %", None, True),
+    "measurement_depth": (qos.MEASUREMENT.sub.depth, "measurements queued while the filter "
+                          "works; beyond that the oldest are dropped and predicted over "
+                          "(hasel_ros.qos.MEASUREMENT)", (1, 10000), True),
 }
 #: the filter's settings in the table format (changeable at run time)
 FILTER_PARAMETERS = {
@@ -91,8 +95,9 @@ class EstimatorNode(Node):
         self.add_on_set_parameters_callback(self._on_set)
         self.pub = self.create_publisher(StateEstimate, names.STATE_ESTIMATE,
                                          qos.STATE_ESTIMATE.pub)
-        self.create_subscription(RigMeasurement, names.MEASUREMENT, self._on_meas,
-                                 qos.MEASUREMENT.sub)
+        sub_qos = copy.copy(qos.MEASUREMENT.sub)
+        sub_qos.depth = self.p["measurement_depth"]
+        self.create_subscription(RigMeasurement, names.MEASUREMENT, self._on_meas, sub_qos)
         self.count = self.rejected_messages = 0
         self.get_logger().info(
             f"n={self.model.n}, prediction={self.cfg.prediction}, dt={self.cfg.dt_s} s"
