@@ -37,6 +37,7 @@ def test_bad_input():
         sim.run(0.01, np.ones(7), k=2)
 
 
+@pytest.mark.slow        # 3-6 s per element, 20 s in all: the full suite runs them
 @pytest.mark.parametrize("name,par", CASES[1:])
 def test_fast_path_elements_against_the_discrete_gradient(name, par):
     """The kernel's element slots are the catalogue's PH elements: hasel_model's adaptive

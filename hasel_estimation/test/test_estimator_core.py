@@ -218,10 +218,10 @@ def test_a_new_step_goes_on_from_the_state(step_truth, prediction):
 
 @pytest.fixture(scope="module")
 def fine_truth():
-    """A voltage staircase on a 0.5 ms grid, 1.2 s: samples can be taken at irregular
-    multiples of 0.5 ms."""
-    return truth_run(lambda k: 8862.0 if k * 5e-4 >= 0.02 else (4000.0 if k * 5e-4 > 0.6 else 0.0),
-                     1.2, 5e-4)
+    """8.86 kV from 20 ms, 4 kV from 0.4 s, on a 0.5 ms grid for 0.7 s: samples can be
+    taken at irregular multiples of 0.5 ms."""
+    return truth_run(lambda k: 0.0 if k * 5e-4 < 0.02 else (8862.0 if k * 5e-4 < 0.4 else 4000.0),
+                     0.7, 5e-4)
 
 
 def test_a_jittery_stream_is_predicted_to_each_sample_time(fine_truth):
@@ -241,7 +241,7 @@ def test_a_jittery_stream_is_predicted_to_each_sample_time(fine_truth):
     for k in idx:
         e = ekf.step(t[k], tips[k] + rng.normal(0, 1e-5), True, V[k])
         status |= set(e.status.split("+"))
-        if t[k] > 0.1:
+        if t[k] > 0.1 and not 0.4 <= t[k] < 0.45:     # settled, away from the two steps
             errs.append(abs(e.tip_m - MODEL.tip_m(X[k])))
     assert "diverged" not in status and ekf.lin.h <= 1e-3
     assert max(errs) < 1e-4, max(errs)
