@@ -28,5 +28,5 @@ def run_lockstep(node, executor) -> None:
         wait_s=node.p["startup_wait_s"], settle_s=node.p["startup_settle_s"],
         tick=node.tick, last_stamp=lambda: node._last_cmd_stamp_s,
         command_count=lambda: node._cmd_count, sim_time=lambda: node.rig.time_s,
-        ok=node.context.ok, info=log.info, warn=log.warning, resend=node.resend)
+        ok=node.context.ok, info=log.info, warn=log.warning, resend=node.publish_sample)
 

@@ -144,8 +144,7 @@ class SimNode(OutputStageNode):
             self._apply_due_disturbances()
         r = self.rig.tick(self.guard_now()) if advance else self.rig.sample()
         self.msgs.fill(r, self._set_stamp)
-        self.pub_meas.publish(self.msgs.measurement)
-        self.pub_truth.publish(self.msgs.truth)
+        self.publish_sample()
         self._published += 1
         if self.pub_clock is not None:
             self._publish_clock(r.time_s)
@@ -153,8 +152,9 @@ class SimNode(OutputStageNode):
             self.publish_status()
             self._next_status_s = r.time_s + 1.0 / self.p["status_rate_hz"]
 
-    def resend(self) -> None:
-        """Publish the newest measurement and ground truth again, unchanged (lock-step)."""
+    def publish_sample(self) -> None:
+        """Publish the newest measurement and ground truth (a tick's, or again, unchanged:
+        the lock-step re-send)."""
         self.pub_meas.publish(self.msgs.measurement)
         self.pub_truth.publish(self.msgs.truth)
 
@@ -163,13 +163,15 @@ class SimNode(OutputStageNode):
         if skipped:
             self.get_logger().warning(self.catchup.skip_text(skipped, self.rig.time_s),
                                       throttle_duration_sec=1.0)
-        for due_s in self.catchup.scheduled_s(run_now):
-            if self.p["duration_s"] and self.rig.time_s >= self.p["duration_s"] - 1e-9:
-                self.finished.set()   # the spin loop returns: exit 0
-                return
-            self._due_s = due_s
-            self.tick()
-        self._due_s = None
+        try:
+            for due_s in self.catchup.scheduled_s(run_now):
+                if self.p["duration_s"] and self.rig.time_s >= self.p["duration_s"] - 1e-9:
+                    self.finished.set()   # the spin loop returns: exit 0
+                    return
+                self._due_s = due_s
+                self.tick()
+        finally:
+            self._due_s = None   # stamps outside a timer tick are "now"
 
     def on_exit(self) -> int:
         over = self.catchup.overruns if self.catchup is not None else 0
