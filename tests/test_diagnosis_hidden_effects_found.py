@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hasel_model import HaselParameters
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import EFFECTS, draw_base, generate
 
@@ -57,7 +59,16 @@ def _diagnose(tmp_path, d):
     return json.loads(js.read_text())
 
 
-def _check(tmp_path, kind, d):
+#: effect parameters that are torques (or make one): the record determines them only relative
+#: to K_b. Scaling K_b, b and gamma1^2 by a leaves the tip nearly unchanged (the valley of
+#: docs/identification.md), and a torque F must scale with them, so only F / K_b (an angle)
+#: is pinned. With the base spread the baseline ends anywhere along the valley (friction
+#: 392428666: K_b 4.1x the truth, F_c 2.4x, F_c/K_b 0.59x), so the magnitude is checked as
+#: F * K_b_true / K_b_fitted.
+_TORQUES = {"friction": ("F_c",), "tip_load": ("m_L",)}
+
+
+def _check(tmp_path, kind, d, P):
     for k, v in d["effect"].items():            # the draw is inside the documented range
         lo, hi = EFFECTS[kind][k]
         assert lo <= v <= hi
@@ -71,27 +82,31 @@ def _check(tmp_path, kind, d):
     assert out["residual_white_before"] is False
     fitted = out["candidates"][kind]["params"]
     for k, v in d["effect"].items():            # the fitted magnitude is the hidden one's order
-        assert 0.5 * v <= fitted[f"{kind}.{k}"] <= 2.0 * v, (k, v, fitted)
+        got = fitted[f"{kind}.{k}"]
+        if k in _TORQUES.get(kind, ()):         # ... in the combination the record determines
+            got *= float(np.ravel(P.values["K_b"])[0]) / fitted["K_b"]
+        assert 0.5 * v <= got <= 2.0 * v, (k, v, got, fitted)
 
 
 @pytest.mark.parametrize("kind,seed", CASES)
 def test_hidden_effect_is_named(tmp_path, kind, seed):
-    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S))
+    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S),
+           HaselParameters.default(n=4))
 
 
-#: missed at +-20 % base spread (measured on this branch, docs/diagnosis.md): every draw.
-#: leakage x2 and tip load 28365615 "unexplained: no candidate passes"; tip load 687101529
-#: "ambiguous between sensor_latency and sensor_averaging"; friction 392428666 named with F_c
-#: outside 0.5-2x the truth. Friction 501725625 was "unexplained" (+2.33 pp, residual still
-#: structured) until the two leading candidates were polished before the verdict
-#: (diagnose.POLISH_NFEV): it is named now.
-_MISSED_WITH_SPREAD = set(CASES) - {("friction", 501725625)}
+#: missed at +-20 % base spread (measured on this branch, docs/diagnosis.md). Before the
+#: candidate fits polished from both starts (fit.fit_candidate) all but friction 501725625
+#: were missed; now only tip load 687101529 is: "ambiguous between sensor_latency and
+#: sensor_averaging". Its tip-load fit reaches 99.60 % (estimation) in the 6-evaluation
+#: polish and 99.81 % in 12, the truth's parameters give 99.78 %: the polish is too short
+#: to walk m_L up from the 1e-3 kg end of the grid while K_b walks down.
+_MISSED_WITH_SPREAD = {("tip_load", 687101529)}
 
 
 @pytest.mark.parametrize("kind,seed", [
-    pytest.param(k, s, marks=pytest.mark.xfail(strict=True, reason="needs a start from the data "
-                                               "(issue 15 item 1)"))
+    pytest.param(k, s, marks=pytest.mark.xfail(strict=True, reason="the 6-evaluation polish is "
+                                               "too short for this tip load"))
     if (k, s) in _MISSED_WITH_SPREAD else (k, s) for k, s in CASES])
 def test_hidden_effect_is_named_base_spread(tmp_path, kind, seed):
     P, _ = draw_base(np.random.default_rng(seed + 1), 0.2)
-    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S, P=P))
+    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S, P=P), P)

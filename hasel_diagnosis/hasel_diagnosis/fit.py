@@ -284,6 +284,22 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
                      success=bool(best.success), message=str(best.message))
 
 
+def within_grid(candidate: str, ext: dict) -> dict:
+    """Candidate parameters clipped into the span of the catalogue's starting grid.
+
+    With the base held, stage 1 often switches an effect off (a tip load to its 1e-5 kg
+    bound: the held base has absorbed part of it); a short joint polish that starts there
+    crawls back over decades in log space (m_L 1e-5 -> 1e-3 kg in 12 evaluations, the truth
+    5.6e-3 kg). From the grid's end it needs one factor of a few. The polish result is kept
+    only when it beats stage 1, so a clip never makes a fit worse."""
+    out = dict(ext)
+    for s in CATALOGUE[candidate].PARAMS:
+        key = f"{candidate}.{s.name}"
+        if key in out and not s.signed:
+            out[key] = float(np.clip(out[key], min(s.initial), max(s.initial)))
+    return out
+
+
 def _grid_scan(data, held, candidate):
     """Step 1 of :func:`fit_candidate` with the base parameters ``held``: the best point of
     the catalogue's starting grid, as ({name: value}, sse_est), or None if none simulates."""
@@ -313,7 +329,8 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
 
     Steps 1-2 run with the base held at the fitted baseline and, when ``nominal`` is
     given (the parameters the baseline fit itself started from), at those too; the
-    joint polish starts from the one with the lower estimation error. The second start
+    joint polish runs from both (its start's candidate parameters clipped into the
+    grid's span, :func:`within_grid`) and the lower estimation error wins. The second start
     is needed because a baseline fitted to data with an unmodelled effect has bent its
     free parameters to absorb it (a leakage divider halves gamma1, friction cuts K_b by
     five): from there the true cause does not fit, since the base parameters must first
@@ -322,23 +339,32 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
     starts = [baseline.base]
     if nominal is not None:
         starts.append(nominal)
-    # steps 1-2 from each start; the better fitted one continues (choosing by the grid scan
-    # alone halves this cost, but lost a retention draw at +-20 % base spread: 95.4 against
-    # 99.7 %, docs/diagnosis.md "Where the time goes")
-    best = None
+    # steps 1-3 from each start; the better polished one is the result. (Choosing the start
+    # by step 2 lost every leakage draw at +-20 % base spread: from the baseline, which has
+    # absorbed the leakage into K_b and gamma1, stage 2 is the baseline itself and beats the
+    # nominal start, whose polish alone finds the leakage: 99.76 against 98.04 %,
+    # docs/diagnosis.md "Two starts". Choosing by the grid scan alone lost a retention draw.)
+    done = []
     for base in starts:
         sc = _grid_scan(data, base, candidate)
         if sc is None:
             continue
         st1 = fit(data, base, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
-        if best is None or st1.sse_est < best[1].sse_est:
-            best = (base, st1)
-    if best is None:
+        done.append((base, st1))
+    if not done:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
-    held, stage1 = best
+    polished = [_joint(data, held, stage1, candidate, free, stage2_nfev) for held, stage1 in done]
+    best = min(polished, key=lambda r: r.sse_est)
+    best.nfev = sum(r.nfev for r in polished)
+    return best
+
+
+def _joint(data, held, stage1, candidate, free, stage2_nfev):
+    """Step 3 from one start: the joint polish, or stage 1 when the polish is no better."""
     nfev = stage1.nfev
     ext = {k: v for k, v in stage1.params.items() if "." in k}
-    res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev, start_ext=ext)
+    res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev,
+              start_ext=within_grid(candidate, ext))
     res.nfev += nfev
     if stage1.sse_est < res.sse_est:  # the joint polish never makes it worse
         stage1.k_params = res.k_params
