@@ -15,12 +15,13 @@ was being changed. The minimum validation gain is per kind (docs/diagnosis.md,
 minimum is 0.15 pp, above the diagnosis' own smallest bar (0.1 pp, rank.py); leakage
 and friction gain >= 1 pp at the weak ends of their ranges, and are asked 0.5 pp.
 
-Issue 15: the same draws again with the truth's base parameters away from the nominal
+Issue 15: the draws are made with the truth's base parameters away from the nominal
 table (each of K_b, b, L, gamma1, gamma2 a factor in [0.8, 1.2] from
-``default_rng(seed + 1)``), ``test_hidden_effect_is_named_base_spread``. The draws the
-diagnosis misses there are marked xfail (strict: a fix turns them into failures to
-remove the mark): they need a start that does not depend on the nominal parameters
-(issue 15 item 1), which is not in yet; docs/diagnosis.md gives the verdicts.
+``default_rng(seed + 1)``), ``test_hidden_effect_is_named_base_spread``: the table is the
+diagnosis's own start, so a truth at the table tested a start that knows the answer. The
+draw the diagnosis still misses is marked xfail (strict: a fix turns it into a failure
+that removes the mark) and runs at the table's base as well; docs/diagnosis.md ("Polish
+from both starts") gives the verdicts.
 (File renamed from test_hidden_effects_found.py: the diagnosis's tests are test_diagnos*.)
 """
 import json
@@ -88,12 +89,6 @@ def _check(tmp_path, kind, d, P):
         assert 0.5 * v <= got <= 2.0 * v, (k, v, got, fitted)
 
 
-@pytest.mark.parametrize("kind,seed", CASES)
-def test_hidden_effect_is_named(tmp_path, kind, seed):
-    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S),
-           HaselParameters.default(n=4))
-
-
 #: missed at +-20 % base spread (measured on this branch, docs/diagnosis.md). Before the
 #: candidate fits polished from both starts (fit.fit_candidate) all but friction 501725625
 #: were missed; now only tip load 687101529 is: "ambiguous between sensor_latency and
@@ -110,3 +105,12 @@ _MISSED_WITH_SPREAD = {("tip_load", 687101529)}
 def test_hidden_effect_is_named_base_spread(tmp_path, kind, seed):
     P, _ = draw_base(np.random.default_rng(seed + 1), 0.2)
     _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S, P=P), P)
+
+
+@pytest.mark.parametrize("kind,seed", sorted(_MISSED_WITH_SPREAD))
+def test_missed_draw_is_named_at_the_tables_base(tmp_path, kind, seed):
+    """The draw missed with the base spread, at the table's base: named. So its miss is the
+    spread's (the fit's start), not an effect too small to find. (The other draws ran at the
+    table's base too until the spread versions passed; those duplicates were removed.)"""
+    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S),
+           HaselParameters.default(n=4))
