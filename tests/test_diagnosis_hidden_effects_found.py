@@ -19,9 +19,9 @@ Issue 15: the draws are made with the truth's base parameters away from the nomi
 table (each of K_b, b, L, gamma1, gamma2 a factor in [0.8, 1.2] from
 ``default_rng(seed + 1)``), ``test_hidden_effect_is_named_base_spread``: the table is the
 diagnosis's own start, so a truth at the table tested a start that knows the answer. The
-draw the diagnosis still misses is marked xfail (strict: a fix turns it into a failure
-that removes the mark) and runs at the table's base as well; docs/diagnosis.md ("Polish
-from both starts") gives the verdicts.
+same draws at the table's base ran here too until the spread versions passed; they were
+removed as the weaker duplicates. docs/diagnosis.md ("Polish from both starts") gives the
+verdicts.
 (File renamed from test_hidden_effects_found.py: the diagnosis's tests are test_diagnos*.)
 """
 import json
@@ -31,8 +31,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from hasel_model import HaselParameters
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import EFFECTS, draw_base, generate
@@ -89,28 +87,11 @@ def _check(tmp_path, kind, d, P):
         assert 0.5 * v <= got <= 2.0 * v, (k, v, got, fitted)
 
 
-#: missed at +-20 % base spread (measured on this branch, docs/diagnosis.md). Before the
-#: candidate fits polished from both starts (fit.fit_candidate) all but friction 501725625
-#: were missed; now only tip load 687101529 is: "ambiguous between sensor_latency and
-#: sensor_averaging". Its tip-load fit reaches 99.60 % (estimation) in the 6-evaluation
-#: polish and 99.81 % in 12, the truth's parameters give 99.78 %: the polish is too short
-#: to walk m_L up from the 1e-3 kg end of the grid while K_b walks down.
-_MISSED_WITH_SPREAD = {("tip_load", 687101529)}
-
-
-@pytest.mark.parametrize("kind,seed", [
-    pytest.param(k, s, marks=pytest.mark.xfail(strict=True, reason="the 6-evaluation polish is "
-                                               "too short for this tip load"))
-    if (k, s) in _MISSED_WITH_SPREAD else (k, s) for k, s in CASES])
+#: Issue 15, measured: before the candidate fits were polished from both starts, with K_b
+#: free in their step 2 (fit.fit_candidate), all draws but friction 501725625 were missed at
+#: +-20 % base spread ("unexplained" or "ambiguous"; docs/diagnosis.md "Polish from both
+#: starts"). The test's xfail marks came off when they passed.
+@pytest.mark.parametrize("kind,seed", CASES)
 def test_hidden_effect_is_named_base_spread(tmp_path, kind, seed):
     P, _ = draw_base(np.random.default_rng(seed + 1), 0.2)
     _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S, P=P), P)
-
-
-@pytest.mark.parametrize("kind,seed", sorted(_MISSED_WITH_SPREAD))
-def test_missed_draw_is_named_at_the_tables_base(tmp_path, kind, seed):
-    """The draw missed with the base spread, at the table's base: named. So its miss is the
-    spread's (the fit's start), not an effect too small to find. (The other draws ran at the
-    table's base too until the spread versions passed; those duplicates were removed.)"""
-    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S),
-           HaselParameters.default(n=4))
