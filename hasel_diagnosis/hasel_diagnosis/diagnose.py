@@ -21,10 +21,11 @@ from .residuals import describe_structure, diagnose_residual
 #: each within this factor of its table (or --baseline) value: the uncertainty of a circuit's
 #: stated values. Unbounded, R and r_L reproduce any leakage exactly (the divider's depth and
 #: time constant are all a tip record shows, docs/diagnosis.md), so leakage could never be named.
-#: Both bounds together let R/r_L move by 1.1^2 = 1.21 (at 1.25 each, 1.56: a leakage of
-#: 17.6 ohm was called "not a new effect" in the benchmark).
+#: 1.2 (R/r_L may move by 1.44): at 1.1 a null whose R and r_L were 14 % off the table (0.86,
+#: 1.14) was named leakage (R_leak 31 ohm) once the candidates were polished from both
+#: starts; at 1.2 a 29.7 ohm leakage is "not a new effect" (docs/diagnosis.md).
 CIRCUIT_FREE = ("R", "r_L")
-CIRCUIT_SPAN = 1.1
+CIRCUIT_SPAN = 1.2
 #: relative cost of a candidate's fit (measured on 60 s records, docs/diagnosis.md).
 COST_RANK = {"slew_limit": 9, "amplifier_bandwidth": 8, "retention": 7, "creep": 6, "friction": 5,
              "tip_load": 5, "leakage": 4}

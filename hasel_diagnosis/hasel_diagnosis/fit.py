@@ -28,11 +28,6 @@ from .reduced import ReducedSimulator
 BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
 #: relative bounds of the base parameters around their start (log-space box).
 BASE_SPAN = 20.0
-#: base parameters fitted with the candidate's own in step 2 of fit_candidate: the
-#: stiffness, so that an effect that also changes the static gain (a tip load's gravity, a
-#: friction's dead band, a leakage's divider) is not switched off because the held base
-#: cannot follow it (docs/diagnosis.md, "Polish from both starts")
-STAGE1_FREE = ("K_b",)
 
 
 def nrmse_fit_pct(y, y_hat) -> float:
@@ -329,9 +324,8 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
                   stage1_nfev: int = 10, stage2_nfev: int = 6,
                   nominal: HaselParameters | None = None) -> FitResult[HaselParameters]:
     """Candidate fit in three steps: a scan of the catalogue's starting grid with the
-    base parameters held, a fit of the candidate's own parameters and K_b
-    (:data:`STAGE1_FREE`) from the best grid point, then a joint polish of all free
-    parameters together.
+    base parameters held, a fit of the candidate's own parameters from the best grid
+    point, then a joint polish of all free parameters together.
 
     Steps 1-2 run with the base held at the fitted baseline and, when ``nominal`` is
     given (the parameters the baseline fit itself started from), at those too; the
@@ -355,8 +349,7 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
         sc = _grid_scan(data, base, candidate)
         if sc is None:
             continue
-        st1 = fit(data, base, candidate, start={}, free=tuple(f for f in STAGE1_FREE if f in free),
-                  max_nfev=stage1_nfev, start_ext=sc[0])
+        st1 = fit(data, base, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
         done.append((base, st1))
     if not done:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")

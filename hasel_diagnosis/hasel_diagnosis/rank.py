@@ -40,7 +40,7 @@ Rules (all must hold to name a cause; thresholds and reasons):
    differs from the table leaves a slow misfit that a slow candidate such as
    retention would otherwise take): that competitor must leave at least
    ``MIN_SEPARATION`` times the candidate's residual power. Its R and r_L stay
-   within a factor 1.1 of the table's (``diagnose.CIRCUIT_SPAN``): unbounded, they
+   within a factor 1.2 of the table's (``diagnose.CIRCUIT_SPAN``): unbounded, they
    reproduce any leakage exactly.
 
 Gains are measured against the best baseline found (the first fit, or a refit
