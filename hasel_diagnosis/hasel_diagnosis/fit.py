@@ -343,7 +343,8 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
     # by step 2 lost every leakage draw at +-20 % base spread: from the baseline, which has
     # absorbed the leakage into K_b and gamma1, stage 2 is the baseline itself and beats the
     # nominal start, whose polish alone finds the leakage: 99.76 against 98.04 %,
-    # docs/diagnosis.md "Two starts". Choosing by the grid scan alone lost a retention draw.)
+    # docs/diagnosis.md "Polish from both starts". Choosing by the grid scan alone lost a
+    # retention draw.)
     done = []
     for base in starts:
         sc = _grid_scan(data, base, candidate)
