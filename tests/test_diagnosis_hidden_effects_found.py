@@ -20,7 +20,7 @@ table (each of K_b, b, L, gamma1, gamma2 a factor in [0.8, 1.2] from
 ``default_rng(seed + 1)``), ``test_hidden_effect_is_named_base_spread``: the table is the
 diagnosis's own start, so a truth at the table tested a start that knows the answer. The
 same draws at the table's base ran here too until the spread versions passed; they were
-removed as the weaker duplicates, except for the one draw still missed with the spread
+removed as the weaker duplicates, except for the two draws still missed with the spread
 (xfail, strict). docs/diagnosis.md ("Polish from both starts") gives the verdicts.
 (File renamed from test_hidden_effects_found.py: the diagnosis's tests are test_diagnos*.)
 """
@@ -92,10 +92,10 @@ def _check(tmp_path, kind, d, P):
 #: missed at +-20 % base spread (measured, docs/diagnosis.md "Polish from both starts").
 #: Before the candidate fits were polished from both starts (fit.fit_candidate) all draws
 #: but friction 501725625 were missed; now the two tip loads are. 687101529: "ambiguous
-#: between sensor_latency and sensor_averaging". Its tip-load fit reaches 99.60 % (estimation) in
-#: the 6-evaluation polish; the truth's parameters give 99.78 %. Freeing K_b in the
-#: candidate's step 2 names it, but then a chain inertia (outside the catalogue) is named
-#: tip_load too, so that was reverted.
+#: between sensor_latency and sensor_averaging"; its tip-load fit reaches 99.60 %
+#: (estimation) in the 6-evaluation polish, the truth's parameters give 99.78 %. Freeing
+#: K_b in the candidate's step 2 names it, but then a chain inertia (outside the
+#: catalogue) is named tip_load too, so that was reverted.
 #: Tip load 28365615 (8.1 g) sits on the edge: given as a Record in memory it is named
 #: (+0.49 pp, 86 % of the residual power, m_L 8.05 g); read back from the CSV this test
 #: writes (10 significant digits) the fits take another path and no candidate passes.
@@ -113,7 +113,7 @@ def test_hidden_effect_is_named_base_spread(tmp_path, kind, seed):
 
 @pytest.mark.parametrize("kind,seed", sorted(_MISSED_WITH_SPREAD))
 def test_missed_draw_is_named_at_the_tables_base(tmp_path, kind, seed):
-    """The draw missed with the base spread, at the table's base: named. So its miss is the
+    """A draw missed with the base spread, at the table's base: named. So its miss is the
     spread's, not an effect too small to find. (The other draws ran at the table's base too
     until their spread versions passed; those duplicates were removed.)"""
     _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S),
