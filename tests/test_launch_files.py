@@ -20,6 +20,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "hasel_bringup" / "launch"
 ARGS = {"namespace", "use_sim_time", "record", "bag_dir"}
+# rclpy's TimeSource subscribes to the absolute /clock; every node of a rig reads the
+# relative clock instead (the rig's own, tests/test_graph_two_namespaces.py)
+CLOCK_REMAP = ("/clock", "clock")
 
 
 class _Recorded:
@@ -105,6 +108,8 @@ def test_launch_file_starts_the_graph(name, extra_args, expected):
         # every node gets use_sim_time, typed as a bool
         flags = [p for p in n["parameters"] if isinstance(p, dict) and "use_sim_time" in p]
         assert flags and flags[0]["use_sim_time"].kwargs == {"value_type": bool}
+        # one clock per rig: /clock remapped to the rig's own <namespace>/clock
+        assert [tuple(r) for r in n.get("remappings", [])] == [CLOCK_REMAP], n
         # params files come from share/<pkg>/config and exist in the package
         for pkg, sub, fname in _config_files(n):
             assert sub == "config" and (ROOT / pkg / "config" / fname).is_file(), (pkg, fname)
@@ -125,6 +130,7 @@ def test_xml_launch_file_matches_the_python_one():
         assert n.get("namespace") == "$(var namespace)"
         names = {p.get("name") for p in n.iter("param")}
         assert "use_sim_time" in names
+        assert [(r.get("from"), r.get("to")) for r in n.iter("remap")] == [CLOCK_REMAP]
         for p in n.iter("param"):
             if p.get("from"):
                 pkg = p.get("from").split("find-pkg-share ")[1].split(")")[0]
@@ -155,3 +161,30 @@ def test_params_files_apply_under_any_node_name_and_namespace():
                 isinstance(v, dict) and "ros__parameters" in v for v in data.values()):
             continue          # a graph description or a DAQ map, not a params file
         assert list(data) == ["/**"], f"{f.relative_to(ROOT)}: keys {list(data)}"
+
+
+def test_launch_files_say_what_sim_time_gives():
+    """They once claimed ``use_sim_time:=true`` gave lock-step; the sim runs at 1 x real
+    time on it (lock-step is ``real_time_factor: 0``). The argument's description says so."""
+    for name in ("sim.launch.py", "rig.launch.py"):
+        args, _ = _parts(_run(LAUNCH / name))
+        text = args["use_sim_time"]["description"]
+        assert "clock" in text and "lock-step" not in text.replace("not lock-step", ""), text
+    xml = {a.get("name"): a.get("description")
+           for a in ET.parse(LAUNCH / "sim.launch.xml").getroot().iter("arg")}
+    assert "not lock-step" in xml["use_sim_time"]
+
+
+@pytest.mark.parametrize("name", ["sim_graph.yaml", "sim_graph_fast.yaml", "rig_graph.yaml"])
+def test_graph_descriptions_remap_the_clock_as_the_launch_files(name):
+    """``hasel_run`` starts every node of a graph YAML with the launch files' clock remap,
+    inside a ``--ros-args`` section of the command line it builds."""
+    from hasel_bringup.runner import GraphDescription
+
+    g = GraphDescription.load(ROOT / "hasel_bringup" / "config" / name)
+    rule = "{}:={}".format(*CLOCK_REMAP)
+    for n in g.nodes:
+        argv = n.argv(g.base_dir, g.use_sim_time, priorities=False)
+        assert rule in argv, (n.name, argv)
+        i = argv.index(rule)
+        assert argv[i - 1] == "-r" and "--ros-args" in argv[:i - 1], (n.name, argv)

@@ -13,18 +13,24 @@ use_sim_time: false
 nodes:
   - name: recorder
     exe: hasel_recorder
+    # rclpy reads the absolute /clock: remapped to the relative clock, as in the launch
+    # files (one clock per rig: /clock here, <namespace>/clock under a namespace)
+    args: &clock_remap ["--ros-args", "-r", "/clock:=clock"]
     params: {output_dir: out/bags}
     ready: "hasel_recorder READY"
     stop_last: true
   - name: driver
     exe: hasel_driver
+    args: *clock_remap
     params_file: pkg://hasel_driver/config/driver.yaml
     rt_priority: 20
   - name: estimator
     exe: hasel_estimator
+    args: *clock_remap
     rt_priority: 20
   - name: controller
     exe: hasel_controller
+    args: *clock_remap
     params_file: pkg://hasel_control/config/controller.yaml
     ready: "hasel_controller READY"
     rt_priority: 20

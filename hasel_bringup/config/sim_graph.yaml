@@ -17,11 +17,15 @@ use_sim_time: false
 nodes:
   - name: recorder               # first, so it sees every message
     exe: hasel_recorder
+    # rclpy reads the absolute /clock: remapped to the relative clock, as in the launch
+    # files (one clock per rig: /clock here, <namespace>/clock under a namespace)
+    args: &clock_remap ["--ros-args", "-r", "/clock:=clock"]
     params: {output_dir: out/bags}
     ready: "hasel_recorder READY"
     stop_last: true
   - name: sim
     exe: hasel_sim
+    args: *clock_remap
     params_file: pkg://hasel_sim/config/sim.yaml
     clock_source: true
     ready: "hasel_sim READY"
@@ -30,10 +34,12 @@ nodes:
   - name: estimator              # the truth stand-in (controller on the true state); the EKF is
                                  # exe hasel_estimator (graph_latency.py --estimator hasel)
     exe: truth_estimator
+    args: *clock_remap
     ready: "truth_estimator READY"
     rt_priority: 20
   - name: controller
     exe: hasel_controller
+    args: *clock_remap
     params_file: pkg://hasel_control/config/controller.yaml
     # status at 50 Hz (and on every mode change) instead of with each of the 500
     # commands a second: in real time on 2 cores the 450 extra messages a second

@@ -9,6 +9,9 @@ use_sim_time: true
 nodes:
   - name: recorder               # first, so it sees every message
     exe: hasel_recorder
+    # rclpy reads the absolute /clock: remapped to the relative clock, as in the launch
+    # files (one clock per rig: /clock here, <namespace>/clock under a namespace)
+    args: &clock_remap ["--ros-args", "-r", "/clock:=clock"]
     params:
       output_dir: out/bags
       # /hasel/recorder/ready turns true once each of these has a matched publisher
@@ -19,6 +22,7 @@ nodes:
     stop_last: true
   - name: sim
     exe: hasel_sim
+    args: *clock_remap
     params_file: pkg://hasel_sim/config/sim.yaml
     params:
       real_time_factor: 0.0
@@ -34,9 +38,11 @@ nodes:
   - name: estimator              # the truth stand-in (controller on the true state); the EKF is
                                  # exe hasel_estimator (tests/test_estimation_graph.py runs it)
     exe: truth_estimator
+    args: *clock_remap
     ready: "truth_estimator READY"
   - name: controller
     exe: hasel_controller
+    args: *clock_remap
     params_file: pkg://hasel_control/config/controller.yaml
     # lock-step: a status with every command (the full record; sim time waits for it)
     params: {status_decimation: 1}

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 __all__ = ["CatchUpTimer", "LockstepScheduler", "ScheduleError", "TimeBase", "drop_realtime_scheduling",
+           "shared_clock_warning",
            "parse_startup_subscribers", "startup_missing", "validate_ready_topics",
            "lockstep_session", "startup_text", "wait_for_startup"]
 
@@ -38,7 +39,10 @@ class TimeBase:
     node itself runs with ``use_sim_time``: with ``use_sim_time`` the node's ROS clock
     follows ``/clock``, and the only source of ``/clock`` is the sim, so it must
     publish it (it owns ``/clock``) and never wait for it (its pacing timer runs on the
-    steady clock).
+    steady clock). Under a namespace the launch files remap ``/clock`` to the rig's own
+    ``<namespace>/clock`` (:func:`shared_clock_warning`). Sim time at 1 x real time is
+    not lock-step: the sim does not wait for the controller (only ``real_time_factor``
+    0 does).
     """
 
     real_time_factor: float
@@ -67,6 +71,21 @@ class TimeBase:
             return "lock-step (as fast as possible) with /clock"
         return f"{self.real_time_factor:g} x real time" + (" with /clock" if self.sim_stamps
                                                             else "")
+
+
+def shared_clock_warning(namespace: str, clock_topic: str) -> str | None:
+    """The warning of a sim in a namespace whose clock still resolves to the shared
+    ``/clock`` (started without ``-r /clock:=clock``), else None.
+
+    A second rig under ``use_sim_time`` would then read this sim's time and publish its
+    own on the same topic: the two clocks alternate and the rigs cross (issue 27).
+    """
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else "/"
+    if ns == "/" or clock_topic != "/clock":
+        return None
+    return (f"in namespace {ns} the sim publishes the shared /clock: a second rig under "
+            f"use_sim_time would cross with this one; start every node of the rig with "
+            f"'--ros-args -r /clock:=clock' (the launch files do) so its clock is {ns}/clock")
 
 
 class CatchUpTimer:

@@ -12,6 +12,7 @@ from hasel_sim.schedule import (
     ScheduleError,
     TimeBase,
     lockstep_session,
+    shared_clock_warning,
     parse_startup_subscribers,
     startup_missing,
     startup_text,
@@ -335,3 +336,18 @@ def test_lockstep_session_logs_the_gate_the_timeouts_and_the_end():
     assert info[0] == "graph matched after 0.00 s"
     assert len(warn) == 1 and "no command for t = 0.200 s" in warn[0]
     assert info[-1].startswith("lock-step done: 0.500 s sim")
+
+
+@pytest.mark.parametrize("namespace, topic, warns", [
+    ("/", "/clock", False),              # the default namespace: /clock is the rig's own
+    ("", "/clock", False),
+    ("/rig2", "/rig2/clock", False),     # remapped /clock:=clock (the launch files)
+    ("/rig2", "/clock", True),           # namespaced but shared: two rigs would cross
+    ("/lab/rig2", "/clock", True),
+])
+def test_shared_clock_warning(namespace, topic, warns):
+    text = shared_clock_warning(namespace, topic)
+    assert (text is not None) is warns
+    if warns:
+        ns = "/" + namespace.strip("/")
+        assert "/clock:=clock" in text and f"{ns}/clock" in text

@@ -71,6 +71,8 @@ class SimNode(OutputStageNode):
         self.get_logger().info(f"simulated rig: {self.rig.describe()}; sensor "
                                f"{p['sensor_rate_hz']:g} Hz, {tb.describe()}")
         if self.pub_clock is not None:
+            if shared := sch.shared_clock_warning(self.get_namespace(), self.pub_clock.topic_name):
+                self.get_logger().warning(shared)   # two rigs would cross on /clock
             self._publish_clock(0.0)
         if self.rig.integrator == "fast":
             from hasel_model.fast import warm_up
