@@ -17,9 +17,26 @@ graph does not pay. Nothing else stops the output in this run,
 so every fault is spurious. The in-run baseline is the hold's length: faults
 per minute and the fraction of the hold the controller spent outside ``running``.
 
-Prints the counts and ends with ``spurious_faults: N``.
+``--load N`` starts N busy processes beside the graph first (a pure-Python busy loop
+each, nice 0 like the graph, no real-time priority): a computer that does something
+else. Each stops by itself at a deadline (the startup budget + settle + hold + 30 s),
+and the script ends them at its own end too. The load averages (1 min) are printed at
+the start (before the load), during the hold (mean and max of samples every 5 s) and
+at the end.
 
-    .venv/bin/python benchmarks/output_hold.py [--rig sim|emulator] [--seconds 600]
+The true tip: on ``--rig sim`` from the sim's ground truth (``hasel/sim/ground_truth``,
+a raw subscription that parses only the tip: the probe's own CPU time is printed); on
+``--rig emulator`` from the emulator's plant itself: the emulator runs inside a small
+wrapper of this script (``--serve-emulator``) that samples its plant's tip every 5 ms
+and writes the samples when it is stopped -- no ROS traffic, and not the laser's
+reading. ``tip_within_0p5mm_pct`` is the share of the hold (time-weighted) with the
+true tip within +-0.5 mm of the setpoint.
+
+Prints the counts and ends with the key figures, one per line: ``outside_running_pct``
+(the controller outside "running", % of the hold), ``tip_within_0p5mm_pct`` and
+``spurious_faults: N``.
+
+    .venv/bin/python benchmarks/output_hold.py [--rig sim|emulator] [--seconds 600] [--load 2]
 """
 from __future__ import annotations
 
@@ -27,8 +44,12 @@ import argparse
 import collections
 import math
 import os
+import resource
+import signal
 import socket
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -36,7 +57,70 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from graph_helpers import call_service  # noqa: E402
-from ros_helpers import DomainLease, launch_executable, ros_context, ros_env  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    DomainLease,
+    RosProcess,
+    launch_executable,
+    ros_context,
+    ros_env,
+)
+
+# one busy process: a pure-Python loop until its deadline (CLOCK_MONOTONIC, argv[1])
+_BUSY = "import sys, time\nend = float(sys.argv[1])\nwhile time.monotonic() < end:\n    pass\n"
+STARTUP_BUDGET_S = 240.0     # the graph's start-up under load, within the busy deadline
+MARGIN_S = 30.0
+
+
+def start_load(n: int, seconds: float) -> list:
+    """``n`` busy processes (nice 0, normal scheduling) that stop by themselves after
+    ``seconds``."""
+    end = time.monotonic() + seconds
+    return [subprocess.Popen([sys.executable, "-S", "-c", _BUSY, repr(end)],
+                             stdin=subprocess.DEVNULL, start_new_session=True)
+            for _ in range(n)]
+
+
+def stop_load(procs: list) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(5.0)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def serve_emulator(port: int, out_path: str) -> int:
+    """The DAQ emulator (as ``hasel_daq_emulator --plant model``), sampling its plant's
+    true tip every 5 ms; the samples ``t_monotonic_s tip_m`` go to ``out_path`` when
+    SIGINT/SIGTERM stops it."""
+    from hasel_driver.emulator import DaqEmulator
+    from hasel_driver.modbus_daq import DaqConfig
+
+    emu = DaqEmulator(DaqConfig.from_yaml(None), "model", port=port).start()
+    print(f"hasel_daq_emulator listening on 127.0.0.1:{emu.port}", flush=True)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    samples = []
+    while not stop.wait(0.005):
+        samples.append((time.monotonic(), float(emu.plant.tip_m)))
+    with open(out_path, "w", encoding="utf-8") as fh:     # before the plant process ends
+        fh.writelines(f"{t:.6f} {tip:.9g}\n" for t, tip in samples)
+    emu.stop()
+    return 0
+
+
+def within_pct(samples, t0: float, t1: float, setpoint: float, tol: float = 5e-4) -> float:
+    """Time-weighted % of [t0, t1] with ``|tip - setpoint| <= tol``; ``samples`` are
+    ``(t_s, tip_m)`` in time order, each held until the next (nan: no samples)."""
+    inside = total = 0.0
+    pts = [(t, tip) for t, tip in samples if t0 <= t <= t1]
+    for (ta, tip), (tb, _) in zip(pts, [*pts[1:], (t1, math.nan)]):
+        total += tb - ta
+        inside += (tb - ta) * (abs(tip - setpoint) <= tol)
+    return 100.0 * inside / total if total > 0 else math.nan
 
 
 def _free_port() -> int:
@@ -54,9 +138,14 @@ def main() -> int:
     ap.add_argument("--logs", action="store_true", help="print each process's warnings at the end")
     ap.add_argument("--estimator-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="an estimator parameter (repeatable), e.g. dt_s:=0.002")
+    ap.add_argument("--load", type=int, default=0, metavar="N",
+                    help="N busy processes beside the graph (bounded; default 0)")
+    ap.add_argument("--serve-emulator", nargs=2, metavar=("PORT", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if args.seconds <= 0 or args.settle_s < 0:
-        ap.error("--seconds must be > 0 and --settle-s >= 0")
+    if args.serve_emulator:
+        return serve_emulator(int(args.serve_emulator[0]), args.serve_emulator[1])
+    if args.seconds <= 0 or args.settle_s < 0 or not 0 <= args.load <= 64:
+        ap.error("--seconds must be > 0, --settle-s >= 0 and --load in 0..64")
 
     os.environ.setdefault("ROS_LOG_DIR", "/tmp/hasel-ros-log")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -64,24 +153,31 @@ def main() -> int:
     from rclpy.qos import QoSProfile
     from std_srvs.srv import Trigger
 
-    from hasel_interfaces.msg import ControllerStatus, OutputStatus
+    from hasel_interfaces.msg import ControllerStatus, OutputStatus, StateEstimate
     from hasel_interfaces.srv import SetTipPosition
-    from hasel_ros import names
+    from hasel_ros import names, qos
+    from hasel_ros.wire import read_state_estimate
 
     lease = DomainLease()
     env = ros_env(lease.domain_id)
     cfg = {pkg: str(ROOT / pkg / "config" / f) for pkg, f in (
         ("hasel_sim", "sim.yaml"), ("hasel_driver", "driver.yaml"),
         ("hasel_estimation", "estimator.yaml"), ("hasel_control", "controller.yaml"))}
-    procs = []
+    procs, truth_file = [], f"/tmp/hasel-hold-truth-{os.getpid()}.txt"
+    load_avg = {"start": os.getloadavg()[0], "during": []}
+    load = start_load(args.load, STARTUP_BUDGET_S + args.settle_s + args.seconds + MARGIN_S)
+    if load:
+        print(f"load: {len(load)} busy process(es), nice 0, each ends by itself within "
+              f"{STARTUP_BUDGET_S + args.settle_s + args.seconds + MARGIN_S:.0f} s", flush=True)
     try:
         if args.rig == "sim":
             procs.append(launch_executable(env, "hasel_sim", name="sim", args=[
                 "--ros-args", "--params-file", cfg["hasel_sim"]]))
         else:
             port = _free_port()
-            procs.append(launch_executable(env, "hasel_daq_emulator", name="emulator",
-                                           args=["--port", str(port), "--plant", "model"]))
+            procs.append(RosProcess([sys.executable, str(Path(__file__).resolve()),
+                                     "--serve-emulator", str(port), truth_file], env,
+                                    name="emulator"))
             procs[-1].wait_for_line("hasel_daq_emulator listening", timeout=60)
             procs.append(launch_executable(env, "hasel_driver", name="driver", args=[
                 "--ros-args", "--params-file", cfg["hasel_driver"], "-p", "daq_host:=127.0.0.1",
@@ -99,6 +195,7 @@ def main() -> int:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             counts = collections.Counter()
+            truth: list = []          # (t_s, true tip_m): the sim's stamps on the sim rig
             state = {"fault": False, "mode": None, "holding": False, "tips": [], "faults": [],
                      "volts": [], "ages": [], "mode_changes": collections.Counter(),
                      "not_running_s": 0.0, "t_mode": None, "t0": 0.0}
@@ -126,7 +223,14 @@ def main() -> int:
                     counts["saturated"] += bool(m.saturated)
 
 
+            def on_truth(data):
+                f = read_state_estimate(data)
+                truth.append((f.stamp[0] + f.stamp[1] * 1e-9, f.tip_m, time.monotonic()))
+
             q = QoSProfile(depth=100)
+            if args.rig == "sim":
+                node.create_subscription(StateEstimate, names.absolute(names.GROUND_TRUTH),
+                                         on_truth, qos.GROUND_TRUTH.sub, raw=True)
             node.create_subscription(OutputStatus, names.absolute(names.OUTPUT_STATUS), on_status, q)
             node.create_subscription(ControllerStatus, names.absolute(names.CONTROLLER_STATUS), on_ctl, q)
 
@@ -145,10 +249,14 @@ def main() -> int:
             state["fault"] = False
             counts.clear()
             t0 = state["t0"] = time.monotonic()
-            next_print = t0 + 60.0
+            cpu0 = resource.getrusage(resource.RUSAGE_SELF)
+            next_print, next_load = t0 + 60.0, t0 + 5.0
             try:
                 while time.monotonic() < t0 + args.seconds:
                     ex.spin_once(timeout_sec=0.05)
+                    if time.monotonic() >= next_load:
+                        next_load += 5.0
+                        load_avg["during"].append(os.getloadavg()[0])
                     if time.monotonic() >= next_print:
                         next_print += 60.0
                         print(f"  {time.monotonic() - t0:5.0f} s: faults {len(state['faults'])}, "
@@ -156,11 +264,31 @@ def main() -> int:
             except KeyboardInterrupt:
                 print("interrupted: the figures below are of the hold so far")
             hold_s = time.monotonic() - t0
+            cpu1 = resource.getrusage(resource.RUSAGE_SELF)
+            probe_cpu = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / hold_s
+            load_avg["end"] = os.getloadavg()[0]
             node.destroy_node()
     finally:
         for p in reversed(procs):
             p.stop()
+        stop_load(load)
         lease.release()
+    if args.rig == "sim":
+        # the sim's stamps (its sample clock) of the samples received during the hold
+        held = [(t, tip) for t, tip, rx in truth if t0 <= rx <= t0 + hold_s]
+        truth_pct = within_pct(held, held[0][0], held[-1][0], args.setpoint_m) if held else math.nan
+        truth_src = f"the sim's ground truth, {len(held)} samples; probe CPU {100 * probe_cpu:.1f} % of a core"
+    else:
+        try:
+            with open(truth_file, encoding="utf-8") as fh:
+                held = [tuple(map(float, ln.split())) for ln in fh if ln.strip()]
+            os.unlink(truth_file)
+        except OSError as exc:
+            held = []
+            print(f"no samples of the emulator's plant: {exc}")
+        truth_pct = within_pct(held, t0, t0 + hold_s, args.setpoint_m)
+        n_held = sum(t0 <= t <= t0 + hold_s for t, _ in held)
+        truth_src = f"the emulator's plant, {n_held} samples at 200 Hz"
     if args.logs:
         for p in procs:
             lines = [ln for ln in p.output().splitlines() if "WARN" in ln or "ERROR" in ln
@@ -168,8 +296,11 @@ def main() -> int:
             print(f"--- {p.name}: {len(lines)} warning/summary line(s), the last 12:")
             print("\n".join(lines[-12:]))
     tips = state["tips"]
+    during = load_avg["during"] or [math.nan]
     print(f"rig: {args.rig}; hold {hold_s:.0f} s at {args.setpoint_m * 100:g} cm, plain processes, "
-          f"no real-time priority; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+          f"no real-time priority; --load {args.load} on {os.cpu_count()} cores")
+    print(f"load average (1 min): start {load_avg['start']:.2f}, during mean "
+          f"{sum(during) / len(during):.2f} max {max(during):.2f}, end {load_avg.get('end', math.nan):.2f}")
     print(f"controller status {counts['ctl'] / hold_s:.1f} Hz")
     if tips:
         err = [abs(t - args.setpoint_m) for t in tips]
@@ -185,11 +316,13 @@ def main() -> int:
         q = [ages[min(len(ages) - 1, int(f * len(ages)))] * 1e3 for f in (0.5, 0.9, 0.99)]
         print(f"estimate age at the controller: median {q[0]:.1f} ms, p90 {q[1]:.1f} ms, "
               f"p99 {q[2]:.1f} ms, max {ages[-1] * 1e3:.1f} ms")
-    print(f"controller mode changes during the hold: {dict(state['mode_changes']) or 'none'}; "
-          f"outside 'running' {100 * state['not_running_s'] / hold_s:.2f} % of the hold")
+    print(f"controller mode changes during the hold: {dict(state['mode_changes']) or 'none'}")
     for t, why in state["faults"]:
         print(f"  fault at {t - t0:.1f} s: {why}")
     print(f"faults per minute: {len(state['faults']) / hold_s * 60:.3f}")
+    print(f"true tip from {truth_src}")
+    print(f"outside_running_pct: {100 * state['not_running_s'] / hold_s:.2f}")
+    print(f"tip_within_0p5mm_pct: {truth_pct:.2f}")
     print(f"spurious_faults: {len(state['faults'])}")
     return 0
 
