@@ -26,6 +26,7 @@ from hasel_ros.wire import read_voltage_command
 
 from .. import schedule as sch
 from ..disturbances import DisturbanceError
+from ..fast_cache import COMPILING_TEXT, fast_path_cached
 from .sim_lockstep import run_lockstep
 from .sim_messages import TickMessages
 from .sim_params import PARAMETERS, build_rig, sensor_parameters
@@ -76,6 +77,8 @@ class SimNode(OutputStageNode):
             self._publish_clock(0.0)
         if self.rig.integrator == "fast":
             from hasel_model.fast import warm_up
+            if not fast_path_cached():   # a fresh colcon install: ~40 s, once
+                self.get_logger().info(COMPILING_TEXT)
             warm_up()   # load the compiled kernels now, not in the first tick (345 ms)
         if self.lockstep and sch.drop_realtime_scheduling():
             self.get_logger().warning("lock-step runs as fast as it can: SCHED_FIFO/RR dropped "
