@@ -99,3 +99,60 @@ def test_a_node_starts_from_lib_pkg(install):
     assert proc.returncode == 0, out
     assert "hasel_sim READY" in out, out
     assert shutil.which("hasel_sim", path=str(exe.parent)) == str(exe)
+
+
+def test_command_line_tools_are_in_bin_and_hasel_batch_in_lib_too(install):
+    """Tools go where a user's shell finds them (``bin/``, on PATH once the install is
+    sourced); ``hasel-batch`` also to ``lib/hasel_batch/`` for ``ros2 run`` (issue 27).
+    Nodes stay in ``lib/<pkg>/`` only."""
+    for pkg, tool in (("hasel_batch", "hasel-batch"), ("hasel_identification", "hasel-identify"),
+                      ("hasel_diagnosis", "hasel-diagnose")):
+        exe = install / pkg / "bin" / tool
+        assert exe.is_file() and os.access(exe, os.X_OK), exe
+    ros2_run = install / "hasel_batch" / "lib" / "hasel_batch" / "hasel-batch"
+    assert ros2_run.is_file() and os.access(ros2_run, os.X_OK)
+    assert ros2_run.read_text() == (install / "hasel_batch" / "bin" / "hasel-batch").read_text()
+    assert not (install / "hasel_sim" / "bin" / "hasel_sim").exists()
+
+
+def test_the_documented_install_step_sources_the_workspace(install):
+    """docs/ros.md's install step: colcon-core writes ``setup.sh`` (``setup.bash`` comes
+    from colcon-bash, part of colcon-common-extensions on a ROS installation); sourcing it
+    in a plain shell puts the tools on PATH, the packages on AMENT_PREFIX_PATH and
+    PYTHONPATH."""
+    import importlib.util
+
+    assert (install / "setup.sh").is_file() and (install / "local_setup.sh").is_file()
+    assert (install / "setup.bash").is_file() == (importlib.util.find_spec("colcon_bash") is not None)
+    docs = (ROOT / "docs" / "ros.md").read_text()
+    assert "source install/setup.sh" in docs
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH")}
+    script = (f'. "{install}/setup.sh" && command -v hasel-batch && hasel-batch --help >/dev/null '
+              '&& echo "AMENT=$AMENT_PREFIX_PATH" && echo "PYTHONPATH=$PYTHONPATH"')
+    out = _run(["sh", "-c", script], env, install, timeout=120).stdout.splitlines()
+    assert out[0] == str(install / "hasel_batch" / "bin" / "hasel-batch"), out
+    ament = next(line for line in out if line.startswith("AMENT=")).split("=", 1)[1].split(":")
+    assert str(install / "hasel_sim") in ament and str(install / "hasel_bringup") in ament
+    assert str(install / "hasel_model") in next(line for line in out if line.startswith("PYTHONPATH="))
+
+
+def test_documented_precompile_fills_numbas_cache_in_the_install(install):
+    """docs/ros.md: after colcon build, one warm_up() compiles the fast path into the
+    install (numba's in-tree cache), and the sim then starts without compiling."""
+    env = _install_env(install)
+    env.pop("NUMBA_CACHE_DIR", None)
+    _run([sys.executable, "-c", "from hasel_model.fast import warm_up; warm_up()"], env, install,
+         timeout=600)
+    caches = list(install.glob("hasel_model/lib/python3*/site-packages/hasel_model/fast/__pycache__"))
+    assert caches and any(caches[0].glob("kernel.*.nbi")), caches
+    from ros_helpers import DomainLease
+
+    from hasel_sim.fast_cache import COMPILING_TEXT
+    exe = install / "hasel_sim" / "lib" / "hasel_sim" / "hasel_sim"
+    with DomainLease() as lease:
+        env["ROS_DOMAIN_ID"] = str(lease.domain_id)
+        env["ROS_LOG_DIR"] = str(install.parent / "ros_log")
+        r = _run([str(exe), "--ros-args", "-p", "duration_s:=0.2"], env, install, timeout=120)
+    assert "hasel_sim READY" in r.stdout + r.stderr
+    assert COMPILING_TEXT not in r.stdout + r.stderr
