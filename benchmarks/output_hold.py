@@ -117,7 +117,7 @@ def within_pct(samples, t0: float, t1: float, setpoint: float, tol: float = 5e-4
     ``(t_s, tip_m)`` in time order, each held until the next (nan: no samples)."""
     inside = total = 0.0
     pts = [(t, tip) for t, tip in samples if t0 <= t <= t1]
-    for (ta, tip), (tb, _) in zip(pts, [*pts[1:], (t1, math.nan)]):
+    for (ta, tip), (tb, _) in zip(pts, [*pts[1:], (t1, math.nan)], strict=True):
         total += tb - ta
         inside += (tb - ta) * (abs(tip - setpoint) <= tol)
     return 100.0 * inside / total if total > 0 else math.nan
@@ -277,7 +277,8 @@ def main() -> int:
         # the sim's stamps (its sample clock) of the samples received during the hold
         held = [(t, tip) for t, tip, rx in truth if t0 <= rx <= t0 + hold_s]
         truth_pct = within_pct(held, held[0][0], held[-1][0], args.setpoint_m) if held else math.nan
-        truth_src = f"the sim's ground truth, {len(held)} samples; probe CPU {100 * probe_cpu:.1f} % of a core"
+        truth_src = (f"the sim's ground truth, {len(held)} samples; probe CPU "
+                     f"{100 * probe_cpu:.1f} % of a core")
     else:
         try:
             with open(truth_file, encoding="utf-8") as fh:

@@ -174,7 +174,8 @@ def test_two_rigs_under_sim_time_keep_their_own_clocks():
         assert shared == (0, 0), (shared, "nobody may publish or read the shared /clock")
         for ns in RIGS:
             assert [(i.node_namespace, i.node_name) for i in pubs[ns]] == [(ns, "hasel_sim")], pubs[ns]
-            readers = {(i.node_namespace, i.node_name) for i in graph[ns] if i.node_name != "two_clocks_probe"}
+            readers = {(i.node_namespace, i.node_name) for i in graph[ns]
+                       if i.node_name != "two_clocks_probe"}
             assert {n for _, n in readers} >= {"hasel_sim", "truth_estimator", "hasel_controller"}, readers
             assert {s for s, _ in readers} == {ns}, readers
             last = seen[ns][-30:]
