@@ -289,7 +289,8 @@ def main() -> int:
             print(f"no samples of the emulator's plant: {exc}")
         truth_pct = within_pct(held, t0, t0 + hold_s, args.setpoint_m)
         n_held = sum(t0 <= t <= t0 + hold_s for t, _ in held)
-        truth_src = f"the emulator's plant, {n_held} samples at 200 Hz"
+        truth_src = (f"the emulator's plant, {n_held} samples ({n_held / hold_s:.0f} Hz; asked "
+                     "every 5 ms)")
     if args.logs:
         for p in procs:
             lines = [ln for ln in p.output().splitlines() if "WARN" in ln or "ERROR" in ln
