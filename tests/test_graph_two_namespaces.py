@@ -185,3 +185,66 @@ def test_two_rigs_under_sim_time_keep_their_own_clocks():
             assert all(abs(stamp - other) > offset_s / 2 for stamp, _, other, _ in last), (ns, last[:3])
             assert all(abs(age) < 0.5 for *_, age in last), (ns, [a for *_, a in last])
         assert all(rc == 0 for rc in codes.values()), (codes, logs)
+
+
+def test_clock_remap_resolves_in_the_namespace_of_every_node_in_rclpy():
+    """rcl's rule ``/clock:=clock`` on a process's command line: rclpy's time source
+    (absolute ``/clock``) of every node of the process, companions included, subscribes
+    to ``<namespace>/clock``, and each node's ROS clock under ``use_sim_time`` reads its
+    own rig's time. Two contexts stand for two rigs' processes; in the default namespace
+    the rule resolves to ``/clock``."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    sim_time = [Parameter("use_sim_time", value=True)]
+    with DomainLease() as lease:
+        rigs = {"/rig1": 100.0, "/rig2": 5.0, "/": 42.0}
+        ctxs, nodes, pubs = [], {}, {}
+        try:
+            for ns in rigs:
+                ctx = Context()
+                rclpy.init(args=["proc", "--ros-args", *CLOCK_REMAP], context=ctx,
+                           domain_id=lease.domain_id)
+                ctxs.append(ctx)
+                sim = rclpy.create_node("hasel_sim", namespace=ns, context=ctx,
+                                        parameter_overrides=sim_time)
+                companion = rclpy.create_node("hasel_controller_loop", namespace=ns, context=ctx,
+                                              parameter_overrides=sim_time)
+                nodes[ns] = (sim, companion)
+                pubs[ns] = sim.create_publisher(Clock, "/clock", 10)   # as hasel_sim: names.CLOCK
+            assert {ns: p.topic_name for ns, p in pubs.items()} == {
+                "/rig1": "/rig1/clock", "/rig2": "/rig2/clock", "/": "/clock"}
+            executors = []
+            for ctx, pair in zip(ctxs, nodes.values(), strict=True):
+                ex = SingleThreadedExecutor(context=ctx)
+                for n in pair:
+                    ex.add_node(n)
+                executors.append(ex)
+
+            def clocks():
+                out = {}
+                for ns, pair in nodes.items():
+                    out[ns] = [n.get_clock().now().nanoseconds * 1e-9 for n in pair]
+                return out
+
+            deadline = time.monotonic() + 30.0
+            while time.monotonic() < deadline:
+                for ns, t in rigs.items():
+                    msg = Clock()
+                    msg.clock.sec = int(t)
+                    pubs[ns].publish(msg)
+                for ex in executors:
+                    ex.spin_once(timeout_sec=0.02)
+                if all(v == [rigs[ns]] * 2 for ns, v in clocks().items()):
+                    break
+            # every node (sim and companion) on its own rig's time, never another rig's
+            assert clocks() == {ns: [t, t] for ns, t in rigs.items()}
+        finally:
+            for pair in nodes.values():
+                for n in pair:
+                    n.destroy_node()
+            for ctx in ctxs:
+                ctx.try_shutdown()
