@@ -117,6 +117,8 @@ def within_pct(samples, t0: float, t1: float, setpoint: float, tol: float = 5e-4
     ``(t_s, tip_m)`` in time order, each held until the next (nan: no samples)."""
     inside = total = 0.0
     pts = [(t, tip) for t, tip in samples if t0 <= t <= t1]
+    if not pts:
+        return math.nan
     for (ta, tip), (tb, _) in zip(pts, [*pts[1:], (t1, math.nan)], strict=True):
         total += tb - ta
         inside += (tb - ta) * (abs(tip - setpoint) <= tol)
