@@ -18,7 +18,7 @@ so every fault is spurious. The in-run baseline is the hold's length: faults
 per minute and the fraction of the hold the controller spent outside ``running``.
 
 ``--load N`` starts N busy processes beside the graph first (a pure-Python busy loop
-each, nice 0 like the graph, no real-time priority): a computer that does something
+each, the graph's niceness, no real-time priority): a computer that does something
 else. Each stops by itself at a deadline (the startup budget + settle + hold + 30 s),
 and the script ends them at its own end too. The load averages (1 min) are printed at
 the start (before the load), during the hold (mean and max of samples every 5 s) and
@@ -169,7 +169,8 @@ def main() -> int:
     load_avg = {"start": os.getloadavg()[0], "during": []}
     load = start_load(args.load, STARTUP_BUDGET_S + args.settle_s + args.seconds + MARGIN_S)
     if load:
-        print(f"load: {len(load)} busy process(es), nice 0, each ends by itself within "
+        print(f"load: {len(load)} busy process(es), nice {os.getpriority(os.PRIO_PROCESS, 0)} "
+              f"(as the graph), each ends by itself within "
               f"{STARTUP_BUDGET_S + args.settle_s + args.seconds + MARGIN_S:.0f} s", flush=True)
     try:
         if args.rig == "sim":
