@@ -72,6 +72,7 @@ def main(argv=None) -> int:
     ap.add_argument("--from", dest="run", type=Path, default=None,
                     help="an existing out/main_<time> folder (default: run the main job)")
     ap.add_argument("--out", type=Path, default=ROOT / "out", help="the main job's --out folder")
+    ap.add_argument("--bags", type=Path, default=BAGS, help="the sample bags' folder (default bags/)")
     ap.add_argument("main_args", nargs="*", help="arguments for the main job (after --)")
     args = ap.parse_args(argv)
     run = args.run
@@ -91,11 +92,11 @@ def main(argv=None) -> int:
         print(f"regenerate: {run} does not hold both bags ({', '.join(TARGETS)})")
         return 1
     for name, folder in TARGETS.items():
-        replace_bag(run / name, BAGS / folder)
+        replace_bag(run / name, args.bags / folder)
         print(f"{run / name} -> bags/{folder}/")
     try:
         for folder in TARGETS.values():
-            print("\n".join(summary(BAGS / folder)))
+            print("\n".join(summary(args.bags / folder)))
     except Exception as exc:   # a bag that does not decode with today's types
         print(f"regenerate: a bag does not decode with today's definitions: {exc!r}")
         return 1
