@@ -213,7 +213,7 @@ def main() -> int:
             def on_ctl(m):
                 now = time.monotonic()
                 if state["holding"] and state["mode"] not in (None, "running") and state["t_mode"]:
-                    state["not_running_s"] += now - state["t_mode"]
+                    state["not_running_s"] += now - max(state["t_mode"], state["t0"])
                 if m.mode != state["mode"] and state["holding"]:
                     state["mode_changes"][m.mode] += 1
                 state["mode"], state["t_mode"] = m.mode, now
@@ -267,6 +267,10 @@ def main() -> int:
             except KeyboardInterrupt:
                 print("interrupted: the figures below are of the hold so far")
             hold_s = time.monotonic() - t0
+            if state["mode"] not in (None, "running") and state["t_mode"]:   # up to the end
+                state["not_running_s"] += t0 + hold_s - max(state["t_mode"], t0)
+            elif state["t_mode"] is None or state["t_mode"] < t0:   # no status in the hold
+                state["not_running_s"] = hold_s
             cpu1 = resource.getrusage(resource.RUSAGE_SELF)
             probe_cpu = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / hold_s
             load_avg["end"] = os.getloadavg()[0]
