@@ -6,8 +6,13 @@
   ros__parameters:
     rate_hz: 500.0                  # command rate, Hz
     trigger: estimate               # estimate: run on each estimate (decimated to rate_hz); timer
-    stale_timeout_s: 0.05           # estimate older than this (or than stale_periods input periods) -> 0 V, mode "stale"
+    stale_timeout_s: 0.05           # estimate older than this (or than stale_periods input periods): the law stops (hold, ramp_down, stale)
     stale_periods: 5.0              # the stale timeout is at least this many measured intervals between estimates
+    # a stale estimate: hold the law's last voltage (integral frozen) for up to stale_hold_s
+    # after the estimate it came from, then ramp to 0 V at stale_ramp_v_per_s, then 0 V.
+    # Keep stale_hold_s <= the output stage's watchdog_timeout_s (docs/control.md, "Safety contract")
+    stale_hold_s: 0.5               # s
+    stale_ramp_v_per_s: 2000.0      # V/s
     voltage_limit_v: 10000.0        # setpoints needing more than this are refused, V
     min_voltage_v: -10000.0         # lower command limit, V
     n_subsystems: 4

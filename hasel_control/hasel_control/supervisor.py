@@ -1,7 +1,8 @@
 """The controller's supervisor: when the law may run, with which dt, and what to report.
 
 Pure Python (no rclpy): the controller node feeds it estimates, rejections,
-output statuses and clock ticks, and does what the :class:`Decision` says.
+output statuses and clock ticks, does what the :class:`Decision` says, and
+reports each published command back (:meth:`Supervisor.commanded`).
 
 Modes (``ControllerStatus.mode``), in the order they are checked:
 
@@ -14,13 +15,35 @@ Modes (``ControllerStatus.mode``), in the order they are checked:
   own guard).
 * ``invalid_state`` -- the latest estimate was rejected (wrong ``n`` or array
   lengths, non-finite entries) or the law refused the state: 0 V.
-* ``stale`` -- no estimate, or the newest is older than the stale timeout: 0 V.
+* the estimate is stale (none yet, or the newest is older than the stale
+  timeout), three reactions in turn, timed from the stamp of the estimate the
+  law last ran on (``since_law``):
+
+  * ``hold`` -- the law was running (or holding) and ``since_law <=
+    stale_hold_s``: the last law voltage is commanded again, the integral state
+    is frozen (kept, not advanced), so a short stall of the estimate stream
+    leaves the actuator where it was;
+  * ``ramp_down`` -- beyond ``stale_hold_s``: the command moves from the held
+    voltage towards 0 V at ``stale_ramp_v_per_s`` (a deterministic function of
+    ``since_law``; the integral stays frozen), so a longer stall lowers the
+    actuator gently instead of dropping it;
+  * ``stale`` -- the ramp has reached 0 V, or there was nothing to hold (no
+    estimate yet, the law was not running): 0 V, integral reset.
+
+  A fresh estimate (age within the stale timeout) in ``hold`` or ``ramp_down``
+  returns to ``running`` with the integral as it was; from ``stale`` the
+  integral restarts. Once ``since_law`` has passed ``stale_hold_s`` a late
+  estimate does not bring the hold back (``since_law`` only grows until the law
+  runs again), so the hold never lasts longer than ``stale_hold_s`` after the
+  state it was computed from, whatever the estimates do.
 * ``idle`` -- no setpoint: 0 V.
 * ``running`` -- the law's voltage.
 * ``stopped`` -- the node is exiting: its last command, 0 V (:meth:`Supervisor.stop`).
 
-Leaving ``running`` resets the integral state, so the integral restarts from the
-next valid state.
+Leaving ``running``/``hold``/``ramp_down`` for any other mode resets the
+integral state, so the integral restarts from the next valid state. Every
+entry into a mode is counted (:attr:`Supervisor.episodes`; the status carries
+the counts of the reactions).
 
 Staleness is judged against the measured input rate: the stale timeout is
 ``max(stale_timeout_s, stale_periods * T_in)``, with ``T_in`` the median of the
@@ -29,9 +52,13 @@ follows a slower measurement stream (a DAQ at 100 Hz, a sim at 50 Hz) then does
 not make the controller flap between stale and running, while a stream that
 stops is still caught after ``stale_timeout_s`` at the graph's usual rates.
 
+Ages are never negative: under ``use_sim_time`` the node's clock follows
+``/clock``, which can trail the stamp of an estimate just received by one clock
+period; such an estimate is 0 s old, not -1 ms.
+
 dt: the law integrates over the interval between the stamps of the estimates
 it uses, clamped to [0.5, 2] control periods (a late or early estimate does not
-make the integral jump); the first step uses one period.
+make the integral jump, also after a hold); the first step uses one period.
 
 Decimation: with ``trigger = "estimate"`` the law runs on the first estimate
 whose stamp falls in a new period slot ``floor(stamp * rate_hz)``; the status
@@ -48,10 +75,15 @@ import numpy as np
 
 from .errors import ControlError
 
-__all__ = ["MODES", "OUTPUT_STATES", "RATE_WINDOW", "Decision", "EstimateError", "Supervisor",
+__all__ = ["KEEPS_INTEGRAL", "MODES", "STALE_REACTIONS", "OUTPUT_STATES", "RATE_WINDOW", "Decision", "EstimateError", "Supervisor",
            "SupervisorConfig", "SupervisorConfigError", "output_state", "state_from_estimate"]
 
-MODES = ("output_down", "invalid_state", "stale", "idle", "running", "stopped")
+MODES = ("output_down", "invalid_state", "hold", "ramp_down", "stale", "idle", "running",
+         "stopped")
+#: the modes in which the integral state is kept (advanced only while running)
+KEEPS_INTEGRAL = ("running", "hold", "ramp_down")
+#: the stale reactions, in the order they follow each other
+STALE_REACTIONS = ("hold", "ramp_down", "stale")
 OUTPUT_STATES = ("unknown", "armed", "disarmed", "faulted", "estop")
 #: estimate intervals in the median of the input period
 RATE_WINDOW = 32
@@ -72,12 +104,21 @@ class SupervisorConfig:
     stale_periods: float = 5.0
     status_decimation: int = 10
     trigger: str = "estimate"
+    #: a stale estimate holds the last law voltage this long after the stamp of the
+    #: estimate it was computed from, s (0: no hold); keep it <= the output stage's
+    #: watchdog_timeout_s (docs/control.md, "Safety contract")
+    stale_hold_s: float = 0.5
+    #: beyond the hold the command ramps to 0 V at this rate, V/s
+    stale_ramp_v_per_s: float = 2000.0
 
     def __post_init__(self):
-        for name in ("rate_hz", "stale_timeout_s", "stale_periods"):
+        for name in ("rate_hz", "stale_timeout_s", "stale_periods", "stale_ramp_v_per_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise SupervisorConfigError(f"{name} must be a finite number > 0, got {v!r}")
+        v = self.stale_hold_s
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise SupervisorConfigError(f"stale_hold_s must be a finite number >= 0, got {v!r}")
         if isinstance(self.status_decimation, bool) or not isinstance(
                 self.status_decimation, int) or self.status_decimation < 1:
             raise SupervisorConfigError(
@@ -105,11 +146,12 @@ class Decision:
 
     mode: str
     reason: str          # empty when running
-    run_law: bool        # compute the law (else command 0 V)
+    run_law: bool        # compute the law (else command voltage_v)
     dt_s: float          # the law's step when run_law
-    age_s: float         # age of the newest estimate, s (inf: none yet)
-    reset: bool          # a running stretch ends: reset the integral state
+    age_s: float         # age of the newest estimate, s (>= 0; inf: none yet)
+    reset: bool          # the integral's stretch ends: reset the integral state
     log: str             # the mode change to log ('' if none)
+    voltage_v: float = 0.0   # the command when not run_law (held / ramped / 0 V)
 
 
 class Supervisor:
@@ -128,6 +170,10 @@ class Supervisor:
         self._decided: str | None = None  # mode of the last decision
         self._reported: str | None = None  # mode of the last published command
         self._commands = 0
+        self._law_stamp: float | None = None   # newest stamp when the law last ran
+        self._law_voltage = 0.0                # the law's last published voltage
+        #: entries into each mode (a mode change counts one episode of the new mode)
+        self.episodes: dict[str, int] = dict.fromkeys(MODES, 0)
 
     # ------------------------------------------------------------ inputs
     def estimate(self, stamp_s: float) -> bool:
@@ -170,7 +216,9 @@ class Supervisor:
         return base if period is None else max(base, self.config.stale_periods * period)
 
     def age_s(self, now_s: float) -> float:
-        return math.inf if self._stamp is None else now_s - self._stamp
+        """Age of the newest estimate, s: >= 0 (an estimate stamped after ``now_s``,
+        under sim time a /clock period ahead, is 0 s old); inf before the first."""
+        return math.inf if self._stamp is None else max(0.0, now_s - self._stamp)
 
     def timer_due(self, now_s: float) -> bool:
         """Whether the node's timer must run a command now: always with
@@ -190,6 +238,7 @@ class Supervisor:
         """The mode, and whether and with which dt to run the law, for a command now."""
         age = self.age_s(now_s)
         timeout = self.stale_timeout_s
+        voltage = 0.0                    # the command unless the law runs or a hold/ramp
         if self.output_down:
             mode = "output_down"
             reason = f"output {self.output}" + (f" ({self.output_reason})"
@@ -198,10 +247,7 @@ class Supervisor:
         elif self._invalid or self._law_error:
             mode, reason = "invalid_state", (self._invalid or self._law_error) + "; commanding 0 V"
         elif self._stamp is None or age > timeout:
-            mode = "stale"
-            reason = ("no state estimate yet" if self._stamp is None else
-                      f"state estimate is {age * 1e3:.1f} ms old (timeout "
-                      f"{timeout * 1e3:g} ms)") + "; commanding 0 V"
+            mode, reason, voltage = self._stale_reaction(now_s, age, timeout)
         elif not has_setpoint:
             mode, reason = "idle", "no setpoint; commanding 0 V"
         else:
@@ -210,35 +256,61 @@ class Supervisor:
         if mode == "running" and math.isfinite(self._last_used):
             assert self._stamp is not None   # "running" needs an estimate
             dt = min(max(self._stamp - self._last_used, 0.5 * dt), 2.0 * dt)
-        if self._stamp is not None:
+        if mode == "running":
+            self._law_stamp = self._stamp
+        if self._stamp is not None and mode != "hold" and mode != "ramp_down":
             self._last_used = self._stamp
-        return self._transition(mode, reason, dt, age)
+        return self._transition(mode, reason, dt, age, voltage)
+
+    def _stale_reaction(self, now_s: float, age: float, timeout: float):
+        """``(mode, reason, voltage)`` for a stale estimate: hold, ramp_down or stale."""
+        what = ("no state estimate yet" if self._stamp is None else
+                f"state estimate is {age * 1e3:.1f} ms old (timeout {timeout * 1e3:g} ms)")
+        if self._decided not in KEEPS_INTEGRAL or self._law_stamp is None:
+            return "stale", what + "; commanding 0 V", 0.0
+        cfg = self.config
+        since_law = max(0.0, now_s - self._law_stamp)
+        held = self._law_voltage
+        if since_law <= cfg.stale_hold_s:
+            return "hold", (f"{what}; holding the last command {held:.1f} V, integral frozen, "
+                            f"for up to {cfg.stale_hold_s * 1e3:g} ms"), held
+        left = abs(held) - cfg.stale_ramp_v_per_s * (since_law - cfg.stale_hold_s)
+        if left > 0.0:
+            return "ramp_down", (f"{what}; past the {cfg.stale_hold_s * 1e3:g} ms hold: "
+                                 f"ramping from {held:.1f} V to 0 V at "
+                                 f"{cfg.stale_ramp_v_per_s:g} V/s"), math.copysign(left, held)
+        return "stale", what + "; ramped to 0 V; commanding 0 V", 0.0
 
     def law_failed(self, decision: Decision, reason: str) -> Decision:
         """The law refused the state of a running ``decision``: the decision that
         replaces it (``invalid_state``, 0 V) until the next valid estimate."""
         self._law_error = reason
         return self._transition("invalid_state", reason + "; commanding 0 V", decision.dt_s,
-                                decision.age_s)
+                                decision.age_s, 0.0)
 
     def stop(self, now_s: float) -> Decision:
         """The last decision, when the node exits: 0 V."""
         return self._transition("stopped", "controller exiting; commanding 0 V",
-                                self.config.period_s, self.age_s(now_s))
+                                self.config.period_s, self.age_s(now_s), 0.0)
 
-    def _transition(self, mode, reason, dt, age) -> Decision:
+    def _transition(self, mode, reason, dt, age, voltage) -> Decision:
         log = ""
         if mode == "running" and self._decided != "running":
             log = "running: valid estimates, a setpoint and the output up"
         elif mode != "running" and mode != self._decided:
             log = f"{mode}: {reason}"
-        reset = self._decided == "running" and mode != "running"
+        if mode != self._decided:
+            self.episodes[mode] += 1
+        reset = self._decided in KEEPS_INTEGRAL and mode not in KEEPS_INTEGRAL
         self._decided = mode
-        return Decision(mode, reason, mode == "running", dt, age, reset, log)
+        return Decision(mode, reason, mode == "running", dt, age, reset, log, float(voltage))
 
-    def commanded(self, mode: str) -> bool:
-        """Count one published command in ``mode``; returns whether its status is due
-        (every ``status_decimation``-th command, and on every mode change)."""
+    def commanded(self, mode: str, voltage_v: float = 0.0) -> bool:
+        """Count one published command ``voltage_v`` in ``mode`` (a running command's
+        voltage is the one a hold repeats); returns whether its status is due (every
+        ``status_decimation``-th command, and on every mode change)."""
+        if mode == "running":
+            self._law_voltage = float(voltage_v)
         self._commands += 1
         due = self._commands % self.config.status_decimation == 0 or mode != self._reported
         self._reported = mode

@@ -79,7 +79,8 @@ def test_a_stream_that_stops_is_stale_after_the_timeout():
     assert not sup.timer_due(t_last + 0.049)
     assert sup.timer_due(t_last + 0.051)
     d = sup.decide(t_last + 0.051, True)
-    assert d.mode == "stale" and d.reset and "ms old" in d.reason
+    # the law was running: the first reaction is the hold (issue 27), the integral kept
+    assert d.mode == "hold" and not d.reset and not d.run_law and "ms old" in d.reason
     # one gap does not stretch the timeout: the median ignores it
     sup.estimate(t_last + 0.3)
     assert sup.stale_timeout_s == pytest.approx(0.05)
@@ -193,6 +194,8 @@ def test_status_every_kth_command_and_on_every_mode_change():
 
 
 @pytest.mark.parametrize("kw", [{"rate_hz": 0.0}, {"stale_timeout_s": -1.0},
+                                {"stale_hold_s": -0.1}, {"stale_hold_s": math.inf},
+                                {"stale_ramp_v_per_s": 0.0},
                                 {"stale_periods": math.nan}, {"status_decimation": 0},
                                 {"status_decimation": 2.0}, {"trigger": "sometimes"}])
 def test_bad_settings_are_refused(kw):
@@ -218,3 +221,152 @@ def test_state_from_estimate_orders_the_blocks_and_rejects_bad_ones():
         state_from_estimate(_estimate(theta_rad=[0.0] * 3), 4)
     with pytest.raises(EstimateError, match="q_c"):
         state_from_estimate(_estimate(q_c=[0.0, math.nan, 0.0, 0.0]), 4)
+
+
+# ---------------------------------------------------------------- riding through a stall
+HOLD_S, RAMP = 0.5, 2000.0
+
+
+def _running_at(t_end=0.1, voltage=8000.0, period=0.001, **cfg):
+    """A supervisor that ran the law on 1 kHz estimates up to ``t_end`` (last command
+    ``voltage``); returns it and the last stamp."""
+    sup = Supervisor(SupervisorConfig(stale_hold_s=HOLD_S, stale_ramp_v_per_s=RAMP, **cfg))
+    t = 0.0
+    for k in range(int(round(t_end / period)) + 1):
+        t = k * period
+        if sup.estimate(t):
+            d = sup.decide(t, True)
+            assert d.mode == "running"
+            sup.commanded(d.mode, voltage)
+    return sup, t
+
+
+def _stall(sup, t_last, until_s, tick=0.002):
+    """Timer ticks after the last estimate up to ``t_last + until_s``: the decisions."""
+    out = []
+    t = t_last
+    while t < t_last + until_s:
+        t += tick
+        if sup.timer_due(t):
+            d = sup.decide(t, True)
+            sup.commanded(d.mode, d.voltage_v)
+            out.append((t - t_last, d))
+    return out
+
+
+@pytest.mark.parametrize("voltage", [8000.0, -3000.0, 0.0])
+def test_a_short_stall_holds_the_last_command_and_freezes_the_integral(voltage):
+    """Issue 27: a stale estimate within the hold repeats the law's last voltage (no 0 V
+    step), does not reset the integral and counts one hold episode."""
+    sup, t_last = _running_at(voltage=voltage)
+    decisions = _stall(sup, t_last, HOLD_S - 0.01)
+    assert decisions, "the timer must command while the estimate is stale"
+    assert {d.mode for _, d in decisions} == {"hold"}
+    assert all(d.voltage_v == voltage and not d.run_law and not d.reset for _, d in decisions)
+    assert "holding the last command" in decisions[0][1].log
+    assert sup.episodes["hold"] == 1 and sup.episodes["stale"] == 0
+    # the stream comes back: running, integral kept (no reset), dt clamped to 2 periods
+    sup.estimate(t_last + HOLD_S)
+    d = sup.decide(t_last + HOLD_S, True)
+    assert d.mode == "running" and d.run_law and not d.reset
+    assert d.dt_s == pytest.approx(2 * PERIOD)
+
+
+@pytest.mark.parametrize("voltage", [8000.0, -3000.0])
+def test_a_longer_stall_ramps_down_at_the_safe_rate_then_stale(voltage):
+    """Beyond the hold the command moves to 0 V at stale_ramp_v_per_s (no step), never
+    away from 0 V, then 'stale' at 0 V with the integral reset."""
+    sup, t_last = _running_at(voltage=voltage)
+    ramp_s = abs(voltage) / RAMP
+    decisions = _stall(sup, t_last, HOLD_S + ramp_s + 0.1)
+    modes = [d.mode for _, d in decisions]
+    # hold, then ramp_down, then stale, each once, in that order
+    assert [m for k, m in enumerate(modes) if k == 0 or modes[k - 1] != m] == \
+        ["hold", "ramp_down", "stale"]
+    ramp = [(s, d) for s, d in decisions if d.mode == "ramp_down"]
+    for since, d in ramp:
+        expected = abs(voltage) - RAMP * (since - HOLD_S)
+        assert abs(d.voltage_v) == pytest.approx(expected, abs=1e-6)
+        assert math.copysign(1.0, d.voltage_v) == math.copysign(1.0, voltage)
+        assert not d.reset
+    volts = [abs(d.voltage_v) for _, d in decisions]
+    assert all(b <= a for a, b in zip(volts, volts[1:], strict=False)), "never away from 0 V"
+    steps = np.diff(volts)
+    assert np.max(np.abs(steps)) <= RAMP * 0.002 + 1e-6, "no step: the rate is the limit"
+    first_stale = next(d for _, d in decisions if d.mode == "stale")
+    assert first_stale.voltage_v == 0.0 and first_stale.reset
+    assert sup.episodes["hold"] == sup.episodes["ramp_down"] == sup.episodes["stale"] == 1
+
+
+@pytest.mark.parametrize("late_age_s", [0.06, 0.3])
+def test_late_estimates_do_not_stretch_the_hold(late_age_s):
+    """Estimates that keep arriving late (each older than the stale timeout) update the
+    newest stamp but never run the law: the hold still ends stale_hold_s after the estimate
+    the held voltage came from (the bound of the safety contract)."""
+    sup, t_last = _running_at()
+    t, ramp_seen, seen = t_last, False, set()
+    while t < t_last + HOLD_S + 0.2:
+        t += 0.002
+        if t - late_age_s > t_last:                 # a newer estimate, late_age_s old
+            sup.estimate(t - late_age_s)
+        d = sup.decide(t, True) if sup.timer_due(t) else None
+        if d is None:                               # (still within the stale timeout)
+            continue
+        sup.commanded(d.mode, d.voltage_v)
+        assert not d.run_law
+        if abs(t - t_last - HOLD_S) < 1e-6:        # the boundary itself: either
+            assert d.mode in ("hold", "ramp_down")
+        elif t - t_last > HOLD_S:
+            assert d.mode == "ramp_down", (t - t_last, d.mode)
+            ramp_seen = True
+        else:
+            assert d.mode == "hold"
+        seen.add(d.mode)
+    assert ramp_seen and seen == {"hold", "ramp_down"}
+    assert sup.age_s(t) == pytest.approx(late_age_s, abs=0.003)   # the stream did arrive
+
+
+@pytest.mark.parametrize("first", ["idle", "stale", "invalid_state", "output_down"])
+def test_nothing_to_hold_is_stale_at_0_v(first):
+    """Only a running law is held: a stall after idle, after no estimate, after a rejected
+    estimate or with the output down gives 0 V at once."""
+    sup = Supervisor(SupervisorConfig(stale_hold_s=HOLD_S))
+    if first != "stale":
+        sup.estimate(0.0)
+    if first == "invalid_state":
+        sup.reject("bad")
+    if first == "output_down":
+        sup.output_status(armed=False, fault=True, estop_latched=False)
+    d0 = sup.decide(0.0, first != "idle")
+    assert d0.mode == first
+    sup._invalid = ""
+    sup.output_status(armed=True, fault=False, estop_latched=False)
+    d = sup.decide(0.1, True)
+    assert d.mode == "stale" and d.voltage_v == 0.0 and not d.run_law
+
+
+def test_invalid_state_during_a_hold_resets_and_commands_0_v():
+    sup, t_last = _running_at()
+    assert _stall(sup, t_last, 0.1)[-1][1].mode == "hold"
+    sup.reject("rejected state estimate: non-finite")
+    d = sup.decide(t_last + 0.12, True)
+    assert d.mode == "invalid_state" and d.voltage_v == 0.0 and d.reset
+
+
+def test_no_hold_with_a_zero_hold_time():
+    sup, t_last = _running_at(stale_timeout_s=0.05)
+    sup.config = SupervisorConfig(stale_hold_s=0.0, stale_ramp_v_per_s=RAMP)
+    modes = {d.mode for _, d in _stall(sup, t_last, 0.2)}
+    assert "hold" not in modes and "ramp_down" in modes
+
+
+def test_estimate_age_is_never_negative():
+    """Issue 27: under sim time /clock can trail the newest estimate's stamp by a period;
+    the age is then 0 s, not -1 ms."""
+    sup = Supervisor()
+    sup.estimate(1.000)
+    assert sup.age_s(0.999) == 0.0
+    d = sup.decide(0.999, True)
+    assert d.age_s == 0.0 and d.mode == "running"
+    assert sup.age_s(1.010) == pytest.approx(0.010)
+    assert Supervisor().age_s(1.0) == math.inf

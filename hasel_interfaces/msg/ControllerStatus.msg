@@ -5,8 +5,11 @@ string mode                  # (hasel_control.supervisor, in the order checked)
                              # "output_down" (the output reports disarmed/faulted/e-stop -> 0 V,
                              #   no integration, until the output is armed again by a call),
                              # "invalid_state" (rejected or non-finite estimate -> 0 V),
-                             # "stale" (state estimate too old -> 0 V), "idle" (no setpoint),
-                             # "running"
+                             # a stale estimate, in turn: "hold" (the law's last voltage again,
+                             #   integral frozen, up to stale_hold_s after the estimate it came
+                             #   from), "ramp_down" (towards 0 V at stale_ramp_v_per_s, integral
+                             #   frozen), "stale" (0 V, integral reset);
+                             # "idle" (no setpoint), "running", "stopped" (exiting: 0 V)
 string reason                # human-readable reason for the mode, empty when running normally
 float64 setpoint_m           # desired tip position h*, m (NaN when idle)
 float64 tip_m                # tip position of the latest state estimate, m
@@ -20,3 +23,10 @@ string output_state          # the output stage as last reported on hasel/output
                              # "unknown" (no status yet), "armed", "disarmed", "faulted", "estop"
 float64 stale_timeout_s      # the stale timeout in force, s (max of stale_timeout_s and
                              # stale_periods x the measured interval between estimates)
+# Entries into each reaction since the node started (a mode change counts one episode of the
+# new mode; published with every status, so a recorder can tell episodes apart from samples):
+uint32 hold_episodes         # entries into "hold" (a stall shorter than the hold ends here)
+uint32 ramp_down_episodes    # entries into "ramp_down" (a stall longer than the hold)
+uint32 stale_episodes        # entries into "stale" (0 V: after a full ramp, or nothing to hold)
+uint32 invalid_state_episodes  # entries into "invalid_state"
+uint32 output_down_episodes  # entries into "output_down"

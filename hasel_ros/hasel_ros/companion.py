@@ -9,6 +9,18 @@ companion here is built from the main node's *resolved* name and namespace
 (``<main>_<suffix>``, ``/ctl2_loop``), ignores the global arguments, and takes
 the process's remapping rules except those that rename a node, so topic
 remaps and ``__ns`` still apply to it.
+
+Parameter services (issue 27): a companion has **none** unless asked
+(``start_parameter_services=True``). A node with parameter services that no
+executor spins makes ``ros2 param list`` and ``ros2 param dump`` hang for ever:
+ros2cli (ros2param/api ``call_list_parameters``, jazzy) waits up to 5 s for the
+services and then spins until the call completes, with no timeout; the
+recorder's batched reader is such a node (its subscriptions are emptied by a
+take timer, nothing spins it). Without the services ros2cli's wait times out
+after 5 s, prints "Wait for service timed out waiting for parameter services
+for node ...", and goes on with the other nodes. A companion's only parameter
+is ``use_sim_time``, copied from the main node, whose parameters are the
+process's: a spun companion (the controller's loop) may still ask for them.
 """
 from __future__ import annotations
 
@@ -41,14 +53,17 @@ def companion_cli_args(argv) -> list:
     return ["--ros-args", *rules] if rules else []
 
 
-def make_companion(main, suffix: str, argv, **kwargs):
+def make_companion(main, suffix: str, argv, *, start_parameter_services: bool = False,
+                   **kwargs):
     """A node named ``<main's name>_<suffix>`` in main's namespace and context, with
-    main's ``use_sim_time`` (module docstring); ``kwargs`` go to ``rclpy.node.Node``."""
+    main's ``use_sim_time`` (module docstring); parameter services only with
+    ``start_parameter_services=True`` (for a companion an executor spins);
+    ``kwargs`` go to ``rclpy.node.Node``."""
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
     sim_time = main.get_parameter("use_sim_time").value
     return Node(f"{main.get_name()}_{suffix}", namespace=main.get_namespace(),
                 context=main.context, cli_args=companion_cli_args(argv),
-                use_global_arguments=False,
+                use_global_arguments=False, start_parameter_services=start_parameter_services,
                 parameter_overrides=[Parameter("use_sim_time", value=bool(sim_time))], **kwargs)

@@ -42,7 +42,22 @@ controller, 500 commands a second, without any traceback).
 A loop that does not use :func:`spin` and only watches ``rclpy.ok()`` still
 stops: the handler also arms a fallback that shuts the context down after
 :data:`FORCED_SHUTDOWN_S`; :func:`run` cancels it once spinning has stopped.
-A second signal shuts the context down at once.
+
+Repeated signals (issue 27). ``ros2 launch`` sends each process a SIGINT of
+its own after the terminal's (launch/actions/execute_local.py, jazzy: SIGINT,
+then SIGTERM after ``sigterm_timeout`` = 5 s, then SIGKILL after a further
+``sigkill_timeout`` = 5 s). The old handler shut the context down on that
+second signal, while the node was on its way out: the controller's final 0 V
+command then failed with ``[FATAL] ... publisher's context is invalid`` and
+exit code 1 in 9 of 20 launches. Now a repeated **SIGINT** while stopping is
+ignored (:data:`signals_received` counts it), so the node's ``on_exit`` always
+runs on a valid context. The way out stays bounded: a **SIGTERM** while
+stopping (launch's escalation, 5 s after its SIGINT, or a user's ``kill``) or a
+SIGINT beyond :data:`TOLERATED_SIGINTS` (a user pressing Ctrl-C again and
+again) shuts the context down at once, as before; SIGKILL needs nothing from
+the process. A node's exit takes well under a second (the controller's 0 V and
+its acknowledgement, at most 0.5 s; the driver's ``exit_hold_s``, 0.2 s), far
+inside launch's 5 s.
 """
 from __future__ import annotations
 
@@ -109,6 +124,11 @@ stop_requested = threading.Event()
 #: :func:`cancel_forced_shutdown`) says the node has stopped spinning, s
 FORCED_SHUTDOWN_S = 2.0
 _forced = None   # the pending fallback shutdown (threading.Timer)
+#: SIGINTs a stopping process takes without shutting its context down at once: the
+#: terminal's and ``ros2 launch``'s own (module docstring)
+TOLERATED_SIGINTS = 2
+#: signals received so far, by number
+signals_received: dict[int, int] = {}
 
 
 def cancel_forced_shutdown() -> None:
@@ -127,9 +147,11 @@ def install_shutdown_handler(context) -> bool:
 
     def handler(signum, _frame):
         global stop_signal, _forced
-        if stop_requested.is_set():          # a second signal: stop now
-            context.try_shutdown()
-            return
+        signals_received[signum] = signals_received.get(signum, 0) + 1
+        if stop_requested.is_set():
+            if must_force(signum):           # launch's SIGTERM, or Ctrl-C again and again
+                context.try_shutdown()
+            return                           # ros2 launch's own SIGINT: already stopping
         stop_signal = signum
         stop_requested.set()
         _forced = threading.Timer(FORCED_SHUTDOWN_S, context.try_shutdown)
@@ -138,6 +160,14 @@ def install_shutdown_handler(context) -> bool:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, handler)
     return True
+
+
+def must_force(signum: int) -> bool:
+    """Whether a signal received while stopping shuts the context down at once: a
+    SIGTERM, or a SIGINT beyond :data:`TOLERATED_SIGINTS` (module docstring)."""
+    if signum != signal.SIGINT:
+        return True
+    return signals_received.get(signal.SIGINT, 0) > TOLERATED_SIGINTS
 
 
 def start_node(factory, tag: str):

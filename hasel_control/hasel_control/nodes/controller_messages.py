@@ -5,13 +5,21 @@ import math
 
 from hasel_interfaces.msg import ControllerStatus, VoltageCommand
 
+from ..supervisor import STALE_REACTIONS
+
+#: ControllerStatus counter field -> the mode whose entries it counts
+EPISODE_FIELDS = {"hold_episodes": "hold", "ramp_down_episodes": "ramp_down",
+                  "stale_episodes": "stale", "invalid_state_episodes": "invalid_state",
+                  "output_down_episodes": "output_down"}
+
 
 def command_message(stamp, frame_id: str, voltage_v: float, estimate, mode: str):
-    """The VoltageCommand; ``measurement_stamp`` is the used estimate's (not when stale)."""
+    """The VoltageCommand; ``measurement_stamp`` is the used estimate's (zero when the
+    command is not computed from the estimate: stale, hold, ramp_down)."""
     cmd = VoltageCommand(voltage_v=float(voltage_v))
     cmd.header.stamp = stamp
     cmd.header.frame_id = frame_id
-    if estimate is not None and mode != "stale":
+    if estimate is not None and mode not in STALE_REACTIONS:
         cmd.measurement_stamp.sec, cmd.measurement_stamp.nanosec = estimate.measurement_stamp
     return cmd
 
@@ -33,6 +41,8 @@ def status_message(cmd, decision, out, target, estimate, supervisor) -> Controll
         s.error_m = s.setpoint_m - s.tip_m
     age = decision.age_s
     s.estimate_age_s = float(age) if math.isfinite(age) else -1.0
+    for field, mode in EPISODE_FIELDS.items():
+        setattr(s, field, int(supervisor.episodes[mode]))
     return s
 
 

@@ -68,7 +68,8 @@ class ControllerNode(Node):
         self.create_subscription(OutputStatus, names.OUTPUT_STATUS, self._on_output,
                                  qos.OUTPUT_STATUS.sub)
         self.create_service(SetTipPosition, names.SET_TIP_POSITION, self._on_set_tip)
-        self.loop = make_companion(self, "loop", sys.argv if argv is None else argv)
+        self.loop = make_companion(self, "loop", sys.argv if argv is None else argv,
+                                   start_parameter_services=True)   # spun: it may answer
         self.clock = self.loop.get_clock()
         self.loop.create_subscription(StateEstimate, names.STATE_ESTIMATE, self._on_estimate,
                                       qos.STATE_ESTIMATE.sub, raw=True)  # read by hasel_ros.wire
@@ -169,7 +170,7 @@ class ControllerNode(Node):
                     out = self.ctl.compute(self._x, dt_s=d.dt_s)
                 except ControlError as exc:            # InvalidStateError among them
                     d = self.sup.law_failed(d, str(exc))
-            if d.reset:
+            if d.reset:                # (hold and ramp_down keep it frozen: not called)
                 self.ctl.reset()       # the integral restarts from the next valid state
         if d.log and d.run_law:
             self.get_logger().info(d.log)
@@ -179,9 +180,10 @@ class ControllerNode(Node):
 
     def _publish(self, now, d, out) -> None:
         cmd = command_message(now.to_msg(), self.p["frame_id"],
-                              out.voltage_v if out is not None else 0.0, self._est, d.mode)
+                              out.voltage_v if out is not None else d.voltage_v, self._est,
+                              d.mode)
         self.pub_cmd.publish(cmd)
-        if self.sup.commanded(d.mode):
+        if self.sup.commanded(d.mode, cmd.voltage_v):
             self.pub_status.publish(status_message(cmd, d, out, self.ctl.target, self._est,
                                                    self.sup))
 

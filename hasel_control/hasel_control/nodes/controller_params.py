@@ -15,7 +15,8 @@ from ..supervisor import SupervisorConfig
 GAIN_PARAMS = ("K_b_tilde", "K_tilde", "K_phi_tilde", "K_Q_tilde", "r55", "K_int",
                "integral_action")
 #: changeable at run time: the supervisor is rebuilt with them
-SUPERVISOR_PARAMS = ("stale_timeout_s", "stale_periods", "status_decimation")
+SUPERVISOR_PARAMS = ("stale_timeout_s", "stale_periods", "status_decimation", "stale_hold_s",
+                     "stale_ramp_v_per_s")
 
 # name -> (default, description, (min, max) or None, read_only)
 PARAMETERS = {
@@ -23,11 +24,18 @@ PARAMETERS = {
     "trigger": ("estimate", "'estimate': run on each estimate (decimated to rate_hz); "
                 "'timer': run on a timer at rate_hz", None, True),
     "stale_timeout_s": (0.05, "no state estimate for longer than this (or stale_periods "
-                        "measured input periods, if longer) -> 0 V, mode 'stale', s",
+                        "measured input periods, if longer): the law stops, hold, then "
+                        "ramp_down, then stale (0 V), s",
                         (0.001, 10.0), False),
     "stale_periods": (5.0, "the stale timeout is at least this many measured intervals "
                       "between estimates (a slower estimate stream does not flap)",
                       (1.0, 1000.0), False),
+    "stale_hold_s": (0.5, "a stale estimate holds the law's last voltage (integral frozen) "
+                     "this long after the estimate it came from, then ramps (mode 'hold'); "
+                     "keep <= the output's watchdog_timeout_s, s", (0.0, 10.0), False),
+    "stale_ramp_v_per_s": (2000.0, "after the hold the command ramps to 0 V at this rate "
+                           "(mode 'ramp_down'), then 0 V (mode 'stale'), V/s",
+                           (1.0, 1e6), False),
     "voltage_limit_v": (10_000.0, "upper command limit; setpoints needing more are refused, V",
                         (1.0, 100_000.0), True),
     "min_voltage_v": (-10_000.0, "lower command limit, V", (-100_000.0, 0.0), True),
@@ -69,7 +77,9 @@ def supervisor_config_from(values: dict) -> SupervisorConfig:
                             stale_timeout_s=float(values["stale_timeout_s"]),
                             stale_periods=float(values["stale_periods"]),
                             status_decimation=int(values["status_decimation"]),
-                            trigger=str(values["trigger"]))
+                            trigger=str(values["trigger"]),
+                            stale_hold_s=float(values["stale_hold_s"]),
+                            stale_ramp_v_per_s=float(values["stale_ramp_v_per_s"]))
 
 
 def validate_changes(current: dict, changes: dict, n: int):
