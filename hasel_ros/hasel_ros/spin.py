@@ -282,7 +282,24 @@ def run(factory, tag: str, args=None, *, spin_with=None) -> int:
         except Exception:
             pass   # the context is gone already: nothing left to release
         rclpy.try_shutdown()
+        install_exit_handler()
     return rc
+
+
+def install_exit_handler() -> bool:
+    """After the node is gone, until the process has exited: SIGINT ignored, SIGTERM
+    the system default (the process ends at once). rclpy's shutdown puts the handlers
+    of before ``rclpy.init`` back (Python's KeyboardInterrupt), and the interpreter's
+    finalisation resets every Python-level handler to the default, so launch's second
+    SIGINT arriving then (measured: in 10 of 20 double-SIGINT stops, the process
+    killed by it, exit -2, after a clean on_exit) ended a clean exit. An ignored
+    disposition survives the finalisation; SIGTERM and SIGKILL remain the bounded
+    way out. Only from the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    return True
 
 
 def spin_in_thread(node, stop: threading.Event, name: str = "background"):

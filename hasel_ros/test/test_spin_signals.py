@@ -63,3 +63,13 @@ def test_the_fallback_still_shuts_a_loop_down_that_never_returns(handler_ctx, mo
     _send((signal.SIGINT, signal.SIGINT))
     time.sleep(0.3)
     assert handler_ctx.shutdowns == 1
+
+
+def test_a_late_sigint_after_the_node_is_gone_does_not_change_the_exit(handler_ctx):
+    """rclpy's shutdown restores Python's KeyboardInterrupt handler; launch's second
+    SIGINT arriving then must not end a clean exit with -2."""
+    _send((signal.SIGINT,))
+    assert spin.install_exit_handler()
+    assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN    # survives finalisation
+    _send((signal.SIGINT,))                 # would raise KeyboardInterrupt without it
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL   # the way out stays
