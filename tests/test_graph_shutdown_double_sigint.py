@@ -8,7 +8,7 @@ stand-in, controller), built from the same nodes and parameter files as
 ``config/sim_graph.yaml`` by the runner's own ``NodeSpec.argv``, started side by side
 (not one after the other: a round must stay short) and each in a session of its own, so
 the test sends the signals a terminal and launch would. The second SIGINT comes 0 to
-270 ms after the first, which covers the whole way out (spinning stops within 0.1 s;
+300 ms after the first, which covers the whole way out (spinning stops within 0.1 s;
 the controller's on_exit waits for its 0 V to be acknowledged; the recorder closes its
 bag last).
 """
@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 SIM_GRAPH = REPO / "hasel_bringup" / "config" / "sim_graph.yaml"
 ROUNDS = 10
 #: delay of the second SIGINT after the first, s, per round
-SECOND_SIGINT_S = [0.03 * k for k in range(ROUNDS)]
+SECOND_SIGINT_S = [0.0, 0.005, 0.01, 0.02, 0.04, 0.08, 0.12, 0.16, 0.22, 0.3]
 BAD = ("FATAL", "Traceback", "context is invalid")
 
 
