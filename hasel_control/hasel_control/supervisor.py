@@ -75,8 +75,9 @@ import numpy as np
 
 from .errors import ControlError
 
-__all__ = ["KEEPS_INTEGRAL", "MODES", "STALE_REACTIONS", "OUTPUT_STATES", "RATE_WINDOW", "Decision", "EstimateError", "Supervisor",
-           "SupervisorConfig", "SupervisorConfigError", "output_state", "state_from_estimate"]
+__all__ = ["KEEPS_INTEGRAL", "MODES", "OUTPUT_STATES", "RATE_WINDOW", "STALE_REACTIONS",
+           "Decision", "EstimateError", "Supervisor", "SupervisorConfig", "SupervisorConfigError",
+           "output_state", "state_from_estimate"]
 
 MODES = ("output_down", "invalid_state", "hold", "ramp_down", "stale", "idle", "running",
          "stopped")
