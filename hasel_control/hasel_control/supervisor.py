@@ -43,7 +43,10 @@ Modes (``ControllerStatus.mode``), in the order they are checked:
 Leaving ``running``/``hold``/``ramp_down`` for any other mode resets the
 integral state, so the integral restarts from the next valid state. Every
 entry into a mode is counted (:attr:`Supervisor.episodes`; the status carries
-the counts of the reactions).
+the counts of the reactions). Every mode change is logged except into ``hold``
+and from ``hold`` back to ``running``: on a busy machine a ride-through happens
+several times a second (issue 27: 1950 stale episodes in 600 s), and its
+count is in the status.
 
 Staleness is judged against the measured input rate: the stale timeout is
 ``max(stale_timeout_s, stale_periods * T_in)``, with ``T_in`` the median of the
@@ -296,7 +299,9 @@ class Supervisor:
 
     def _transition(self, mode, reason, dt, age, voltage) -> Decision:
         log = ""
-        if mode == "running" and self._decided != "running":
+        if mode == "hold" or (mode == "running" and self._decided == "hold"):
+            pass   # a ride-through, not an event: counted (episodes), not logged
+        elif mode == "running" and self._decided != "running":
             log = "running: valid estimates, a setpoint and the output up"
         elif mode != "running" and mode != self._decided:
             log = f"{mode}: {reason}"

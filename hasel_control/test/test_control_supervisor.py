@@ -263,12 +263,13 @@ def test_a_short_stall_holds_the_last_command_and_freezes_the_integral(voltage):
     assert decisions, "the timer must command while the estimate is stale"
     assert {d.mode for _, d in decisions} == {"hold"}
     assert all(d.voltage_v == voltage and not d.run_law and not d.reset for _, d in decisions)
-    assert "holding the last command" in decisions[0][1].log
+    assert "holding the last command" in decisions[0][1].reason
+    assert decisions[0][1].log == "", "a ride-through is counted, not logged"
     assert sup.episodes["hold"] == 1 and sup.episodes["stale"] == 0
     # the stream comes back: running, integral kept (no reset), dt clamped to 2 periods
     sup.estimate(t_last + HOLD_S)
     d = sup.decide(t_last + HOLD_S, True)
-    assert d.mode == "running" and d.run_law and not d.reset
+    assert d.mode == "running" and d.run_law and not d.reset and d.log == ""
     assert d.dt_s == pytest.approx(2 * PERIOD)
 
 
