@@ -91,11 +91,13 @@ def _refit(args):
 
 def run(record: Record, baseline_params: HaselParameters | None = None, validation=(),
         candidates=None, workers: int = 2, free=BASE_FREE, dt_fit_s: float = 0.02,
-        refit_baseline: bool = True, progress=None, fit_when_white: bool = False) -> dict:
+        refit_baseline: bool = True, progress=None, fit_when_white: bool = False,
+        validation_fraction: float = 1.0 / 3.0) -> dict:
     """Diagnose one record. Returns a dict with the JSON summary and the fit objects.
 
     When the baseline's residual is white no cause can be named (rank rule 1), so the
-    candidates are not fitted unless ``fit_when_white`` (the report says so)."""
+    candidates are not fitted unless ``fit_when_white`` (the report says so). Without
+    ``validation``, the last ``validation_fraction`` of the record validates."""
     t_start = time.perf_counter()
     say = progress or (lambda msg: None)
     P0 = baseline_params or HaselParameters.default(n=4)
@@ -110,7 +112,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         data.est &= ~gap
         data.val &= ~gap
     else:
-        data = prepare(record, dt_fit_s=dt_fit_s)
+        data = prepare(record, validation_fraction=validation_fraction, dt_fit_s=dt_fit_s)
     names = list(candidates) if candidates is not None else list(CATALOGUE)
     for nme in names:
         if nme not in CATALOGUE:
