@@ -36,8 +36,8 @@ from hasel_model.peano import PeanoParameters
 from .catalogue import CATALOGUE, SignalStage
 from .fit import FitResult, _aic_bic, nrmse_fit_pct
 from .peano_reduced import PeanoReducedSimulator
-from .rank import rank
-from .residuals import diagnose_residual
+from .rank import rank, settle
+from .residuals import describe_structure, diagnose_residual
 
 #: base parameters freed by default, with their fit bounds (SI): the films'
 #: stiffness, the permittivity (the electrostatic gain), the shape-change damping
@@ -55,6 +55,10 @@ BASE_FREE = ("k", "eps_r", "b", "r")
 FIT_STEP_S = 1e-3
 #: series resistance of the "fast circuit" start of the candidates' second base start.
 DYNAMIC_RESET_R_OHM = 1e5
+#: rank's status -> the summary's ``verdict_kind`` (rank.settle's "unexplained" included).
+VERDICT_KIND = {"named": "cause", "ambiguous": "ambiguous", "white": "no discovery",
+                "no_candidate": "unexplained", "unexplained": "unexplained",
+                "base_parameters": "unexplained"}
 
 
 @dataclass(frozen=True)
@@ -343,15 +347,11 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
     ext = results[best] if best else basefit
     diag_after = diagnose_residual(data.t_s[val], data.voltage_v[val], data.y_m[val],
                                    ext.y_sim[val], noise_rms_m=sigma)
+    # rule 5 (rank.settle), as on the curling path: a cause is named only when it leaves a
+    # white residual and removes at least half of the structured residual power
+    decision = settle(decision, diag_before, diag_after, describe_structure(diag_after))
     chosen = results[decision["cause"]] if decision["cause"] else basefit
-    if decision["cause"]:
-        verdict_kind = "cause"
-    elif decision["verdict"].startswith("Ambiguous"):
-        verdict_kind = "ambiguous"          # the best passes the bars, the runner-up is as good
-    elif white:
-        verdict_kind = "no discovery"
-    else:
-        verdict_kind = "unexplained"
+    verdict_kind = VERDICT_KIND.get(decision["status"], "unexplained")
     return {
         "cause": decision["cause"], "verdict": decision["verdict"], "verdict_kind": verdict_kind,
         "ranking": decision["ranking"], "plausible": decision["plausible"], "scores": decision["scores"],
@@ -362,6 +362,8 @@ def diagnose_peano(data: PeanoData, base: PeanoParameters, candidates=None, free
         "residual_white_after": bool(diag_after["whiteness"]["white"]) if decision["cause"] else white,
         "diag_before": diag_before, "diag_after": diag_after, "noise_rms_m": sigma,
         "noise_floor_fit_pct": floor, "times_s": times, "baseline_refits": refits,
+        "status": decision["status"], "partial": decision.get("partial"),
+        "structure_removed": decision.get("structure_removed"),
     }
 
 

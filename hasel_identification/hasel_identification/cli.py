@@ -1,13 +1,17 @@
 """``hasel-identify``: identify the HASEL model from bags or data files.
 
-    hasel-identify DATA... [--validate DATA...] [--free K_b,b,L,gamma1,gamma2]
-                   [--init YAML] [--set name=value,...] [--bounds name=lo:hi,...]
-                   --out params.yaml [--report DIR] [--json PATH]
+    hasel-identify DATA... [--family curling|peano] [--validate DATA...] [--split F]
+                   [--free K_b,b,L,gamma1,gamma2] [--init MODEL.yaml] [--set name=value,...]
+                   [--bounds name=lo:hi,...] --out MODEL.yaml [--report DIR] [--json PATH]
 
 DATA is a rosbag2 folder, ``.mcap``, ``.db3``, ``.csv``/``.txt`` or ``.mat``, or
-paired single-column files ``tip_m=x.txt,voltage_v=u.txt`` with ``--rate HZ``. Exit
-codes: 0 done, 2 bad input (the message says what and how to fix it), 1 the
-fit itself failed.
+paired single-column files ``tip_m=x.txt,voltage_v=u.txt`` with ``--rate HZ``. The
+data options (``--columns --scale --rate --split ...``) and ``--family`` are the ones
+every hasel tool shares (:mod:`hasel_identification.cli_inputs`); ``--init`` and
+``--out`` are model files (:mod:`hasel_identification.model_file`). ``--family
+peano`` fits the Peano stack with the diagnosis's Peano fit
+(:mod:`hasel_diagnosis.peano_cli`). Exit codes: 0 done, 2 bad input (the message
+says what and how to fix it), 1 the fit itself failed.
 """
 from __future__ import annotations
 
@@ -21,29 +25,31 @@ from pathlib import Path
 from hasel_model import HaselModelError, HaselParameters
 
 from . import io
+from .cli_inputs import add_common_arguments, check_split, family_choice, load_split
 from .errors import FitError, IdentificationError, ModelMismatchError
 from .fit import identify
+from .model_file import ModelFile, is_model_mapping, model_from_dict, write_model_file
 from .simulation import DEFAULT_DT_S
-from .spec import DEFAULT_FREE, FitSpec
+from .spec import DEFAULT_FREE, ExtensionSpec, FitSpec
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="hasel-identify",
-        description="Grey-box Levenberg-Marquardt identification of the curling HASEL model "
-                    "from rosbag2 bags (MCAP), CSV or MATLAB .mat recordings.")
+        description="Grey-box identification of a HASEL model (curling: Levenberg-Marquardt; "
+                    "peano: the diagnosis's Peano fit) from rosbag2 bags (MCAP), CSV, MATLAB .mat "
+                    "or paired single-column recordings.")
     ap.add_argument("data", nargs="+", help="estimation recordings (bag folder, .mcap, .db3, .csv, .mat)")
     ap.add_argument("--validate", nargs="+", default=[], metavar="DATA",
                     help="validation recordings (scored, not fitted)")
-    ap.add_argument("--split", type=float, default=None, metavar="FRACTION",
-                    help="also split each estimation recording: the first FRACTION estimates, "
-                         "the rest validates (with the earlier part as warm-up)")
-    ap.add_argument("--free", default=",".join(DEFAULT_FREE),
-                    help="comma-separated free parameters (default: %(default)s); base names, "
-                         "name[i] for one subsystem")
+    ap.add_argument("--free", default=None,
+                    help="comma-separated free parameters (default curling: "
+                         f"{','.join(DEFAULT_FREE)}; peano: k,eps_r,b,r); base names, name[i] for "
+                         "one subsystem, element.param for an element of --init")
     ap.add_argument("--init", metavar="YAML",
-                    help="initial/base parameters: a HaselParameters YAML (as written by --out), "
-                         "or a mapping name: value of initial guesses")
+                    help="initial/base model: a model file (as written by --out or hasel-diagnose "
+                         "--out, e.g. hasel_model/data/peano_published.yaml), or a mapping "
+                         "name: value of initial guesses")
     ap.add_argument("--set", default="", metavar="NAME=VALUE,...",
                     help="initial guesses or fixed values, e.g. K_b=0.25,gamma1=1.1")
     ap.add_argument("--bounds", default="", metavar="NAME=LO:HI,...",
@@ -54,11 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default %(default)s)")
     ap.add_argument("--max-nfev", type=int, default=None, help="limit on residual evaluations")
     ap.add_argument("--out", required=True, metavar="YAML",
-                    help="identified parameters (HaselParameters YAML)")
+                    help="identified model (model file: family, parameters, elements, units)")
     ap.add_argument("--report", metavar="DIR", help="write report.md and compare plots here")
     ap.add_argument("--json", metavar="PATH", help="write a JSON summary here")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    io.add_input_arguments(ap)
+    add_common_arguments(ap)
     return ap
 
 
@@ -92,21 +98,34 @@ def _bounds(text: str) -> dict:
     return out
 
 
-def _base_and_initial(init_path):
+def _init_model(init_path, family_arg):
+    """(ModelFile of the start, {name: initial guess}) from --init and --family."""
     if not init_path:
-        return HaselParameters.default(4), {}
+        fam = family_arg or "curling"
+        return _default_model(fam), {}
     import yaml
 
     p = Path(init_path)
     if not p.is_file():
         raise IdentificationError(f"--init file {str(p)!r} does not exist")
     data = yaml.safe_load(p.read_text())
-    if isinstance(data, dict) and ("n" in data or "parameters" in data):
-        return HaselParameters.load_yaml(p), {}
+    if is_model_mapping(data):
+        fam = family_choice(argparse.Namespace(family=family_arg),
+                            str(data.get("family", "curling")))
+        return model_from_dict(data, fam, where=f"--init file {str(p)!r}"), {}
     if isinstance(data, dict):
-        return HaselParameters.default(4), {str(k): _number(str(v), f"--init {k}") for k, v in data.items()}
-    raise IdentificationError(f"--init file {str(p)!r} must hold a mapping (HaselParameters YAML or "
+        fam = family_arg or "curling"
+        return _default_model(fam), {str(k): _number(str(v), f"--init {k}") for k, v in data.items()}
+    raise IdentificationError(f"--init file {str(p)!r} must hold a mapping (a model file or "
                               "name: value)")
+
+
+def _default_model(family: str) -> ModelFile:
+    if family == "peano":
+        from hasel_model.peano import PeanoParameters
+
+        return ModelFile("peano", PeanoParameters.published())
+    return ModelFile("curling", HaselParameters.default(4))
 
 
 class _Progress:
@@ -125,27 +144,92 @@ class _Progress:
               f"cost {info['cost']:.4e} (best {self.best:.4e}) {vals}", file=sys.stderr, flush=True)
 
 
+def _curling_extensions(model: ModelFile) -> list:
+    if not model.elements:
+        return []
+    from hasel_diagnosis.catalogue import CATALOGUE
+
+    stages = [e for e in model.elements if CATALOGUE[e].kind != "ph"]
+    if stages:
+        raise IdentificationError(f"--init holds signal-chain stage(s) {stages}: hasel-identify "
+                                  "simulates the PH elements of the curling family only; give a "
+                                  "file without them, or diagnose with hasel-diagnose")
+    return [ExtensionSpec(CATALOGUE[e], dict(v)) for e, v in model.elements.items()]
+
+
+def _fit_curling(args, model, initial, progress):
+    initial.update({k: _number(v, f"--set {k}") for k, v in _pairs(args.set, "set").items()})
+    free = args.free if args.free is not None else ",".join(DEFAULT_FREE)
+    spec = FitSpec(base=model.params, free=free, initial=initial, bounds=_bounds(args.bounds),
+                   log_scale=not args.no_log, extensions=_curling_extensions(model))
+    est, val = load_split(args.data, args.validate, args)
+    _describe(args, est, val, spec.free)
+    result = identify(est, spec, validation=val, dt_s=args.dt, workers=args.workers,
+                      max_nfev=args.max_nfev, progress=progress)
+    if result.params is None:
+        raise FitError("no parameters to write")
+    elements = {e: {k: float(result.all_values.get(f"{e}.{k}", v)) for k, v in ps.items()}
+                for e, ps in model.elements.items()}
+    return result, ModelFile("curling", result.params, elements,
+                             {"written_by": "hasel-identify"})
+
+
+def _describe(args, est, val, free):
+    if args.quiet:
+        return
+    for d in est + val:
+        for line in io.describe(d):
+            print(f"[hasel-identify] {line}", file=sys.stderr)
+    print(f"[hasel-identify] {len(est)} estimation and {len(val)} validation dataset(s); "
+          f"free: {', '.join(free)}; dt = {args.dt * 1e3:g} ms", file=sys.stderr)
+
+
+def _fit_peano(args, model, initial):
+    from hasel_diagnosis import peano_cli
+
+    if args.set or args.bounds or args.no_log or args.max_nfev is not None:
+        raise IdentificationError("--set, --bounds, --no-log and --max-nfev apply to the curling "
+                                  "family; for peano give the start in --init")
+    base = model.params.replace(**initial) if initial else model.params
+    free = peano_cli.check_free(n.strip() for n in (args.free or ",".join(peano_cli.BASE_FREE))
+                                .split(",") if n.strip())
+    est, val = load_split(args.data, args.validate, args, split=False)
+    data = peano_cli.peano_data(est, val, check_split(args))
+    _describe(args, est, val, free)
+    t0 = time.perf_counter()
+    say = None if args.quiet else (lambda m: print(f"[hasel-identify] {m}", file=sys.stderr))
+    res = peano_cli.identify(data, base, free, model.elements, progress=say)
+    return res, ModelFile("peano", res.base, peano_cli.element_values(res) or model.elements,
+                          {"written_by": "hasel-identify"}), time.perf_counter() - t0, data
+
+
+def _print_peano(args, res, wall_s, data) -> None:
+    from hasel_model.peano import PEANO_PARAMETERS
+
+    print(f"identified ({wall_s:.1f} s, {res.nfev} evaluations), family peano, "
+          f"{int(data.est.sum())} estimation / {int(data.val.sum())} validation samples:")
+    for n, v in res.params.items():
+        unit = PEANO_PARAMETERS[n][0] if n in PEANO_PARAMETERS else ""
+        print(f"  {n:8s} = {v:.6g} {unit}")
+    print(f"  fit estimation: {res.fit_estimation_pct:.2f} %")
+    print(f"  fit validation: {res.fit_validation_pct:.2f} %")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"family": "peano", **res.to_json(),
+                                               "wall_s": wall_s}, indent=2))
+
+
 def run(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        base, initial = _base_and_initial(args.init)
-        initial.update({k: _number(v, f"--set {k}") for k, v in _pairs(args.set, "set").items()})
-        spec = FitSpec(base=base, free=args.free, initial=initial, bounds=_bounds(args.bounds),
-                       log_scale=not args.no_log)
-        est = io.load_records(args.data, args, "estimation")
-        val = io.load_records(args.validate, args, "validation")
-        if args.split is not None:
-            parts = [d.split(args.split) for d in est]
-            est = [e for e, _v in parts]
-            val = val + [v for _e, v in parts]
-        if not args.quiet:
-            for d in est + val:
-                for line in io.describe(d):
-                    print(f"[hasel-identify] {line}", file=sys.stderr)
-            print(f"[hasel-identify] {len(est)} estimation and {len(val)} validation dataset(s); "
-                  f"free: {', '.join(spec.free)}; dt = {args.dt * 1e3:g} ms", file=sys.stderr)
-        result = identify(est, spec, validation=val, dt_s=args.dt, workers=args.workers,
-                          max_nfev=args.max_nfev, progress=_Progress(args.quiet))
+        model, initial = _init_model(args.init, args.family)
+        if model.family == "peano":
+            if args.report:
+                raise IdentificationError("--report is written for the curling family; for peano "
+                                          "use --json (hasel-diagnose --family peano reports)")
+            pres, out_model, wall_s, pdata = _fit_peano(args, model, initial)
+        else:
+            result, out_model = _fit_curling(args, model, initial, _Progress(args.quiet))
     except ModelMismatchError as exc:
         print(f"hasel-identify: refused: {exc}", file=sys.stderr)
         return 1
@@ -155,11 +239,11 @@ def run(argv=None) -> int:
     except (IdentificationError, HaselModelError) as exc:
         print(f"hasel-identify: {exc}", file=sys.stderr)
         return 2
-    if result.params is None:
-        print("hasel-identify: no HaselParameters to write", file=sys.stderr)
-        return 1
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    result.params.save_yaml(args.out)
+    write_model_file(args.out, out_model)
+    if out_model.family == "peano":
+        _print_peano(args, pres, wall_s, pdata)
+        print(f"model written to {args.out}")
+        return 0 if pres.success else 1
     summary = result.to_dict()
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

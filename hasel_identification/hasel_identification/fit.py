@@ -122,6 +122,9 @@ class FitResult:
         for h in self.identifiability.get("held", []):
             lines.append(f"held at the start (not determined at the start point): {h}")
         inf = self.identifiability.get("std_inflation", 1.0)
+        scale = self.identifiability.get("residual_scale_m")
+        if scale is not None:
+            lines.insert(1, residual_scale_line(self.identifiability))
         if inf > 1.05:
             lines.append(f"standard errors inflated x{math.sqrt(inf):.3g}: the residual is not white "
                          f"(lag-1 autocorrelation {self.identifiability['residual_autocorr']:.3f}), "
@@ -161,6 +164,22 @@ class FitResult:
             "data": {k: r.dataset.hygiene() for k, r in self.replays.items()},
             "identifiability": self.identifiability,
         }
+
+
+def residual_scale_line(ident: dict) -> str:
+    """The scale the standard errors are computed at, and why it differs from the noise floor."""
+    scale, rms = ident["residual_scale_m"], ident.get("residual_rms_m", ident["residual_scale_m"])
+    inf, noise = ident.get("std_inflation", 1.0), ident.get("noise_m", math.nan)
+    why = []
+    if math.isfinite(noise) and rms > 1.5 * noise:
+        why.append(f"the residual's rms, {rms * 1e6:.3g} µm, is {rms / noise:.3g} times the noise "
+                   "floor: the model leaves more than the sensor noise")
+    if inf > 1.05:
+        why.append(f"times sqrt({inf:.3g}) for a residual that is not white (lag-1 autocorrelation "
+                   f"{ident.get('residual_autocorr', math.nan):.3f})")
+    return (f"residual scale of the fit (the standard errors' sigma, not the noise floor): "
+            f"{scale * 1e6:.3g} µm" + (f"; {'; '.join(why)}" if why else
+                                       ": about the noise floor (a white residual)"))
 
 
 def _noise_floor(datasets) -> float:
@@ -505,7 +524,13 @@ def identify(datasets: Sequence[Dataset], spec: FitSpec | None = None,
         rho = plausibility.lag1_autocorrelation(r)
         inflation = (1.0 + max(rho, 0.0)) / (1.0 - min(max(rho, 0.0), 0.99))
         cov, std, corr, cond, s = uncertainty(J, r, spec.dtheta_dz(z), inflation=inflation)
-        final_ident = identifiability.analyse(J, names, s * math.sqrt(inflation), family)
+        # The standard errors are at the fit's residual scale (its rms, inflated for a residual
+        # that is not white); the noise floor shown is the data's own (docs/identification.md).
+        scale_m = s * math.sqrt(inflation)
+        final_ident = identifiability.analyse(J, names, scale_m, family)
+        final_ident["noise_m"] = float(sigma)
+        final_ident["residual_scale_m"] = float(scale_m)
+        final_ident["residual_rms_m"] = float(s)
         if ident is not None:
             final_ident["held"] = [ident["directions"][k]["combination"] for k in ident["undetermined"]]
             final_ident["experiments"] = list(dict.fromkeys(ident["experiments"]
