@@ -61,6 +61,14 @@ def peano_data(est: list, val: list, fraction: float | None, name: str | None = 
         raise DataError(str(exc)) from exc
 
 
+def describe_split(data: PeanoData) -> str:
+    """``"t >= 293.33 s of the record (14667 scored samples; 29273 estimate)"``."""
+    iv = np.flatnonzero(data.val)
+    start = f"from t = {iv[0] * data.dt_s:.6g} s" if iv.size else "none"
+    return (f"{start} ({int(data.val.sum())} scored samples; {int(data.est.sum())} estimate), "
+            f"integration step {data.h_s * 1e3:g} ms")
+
+
 def check_free(free) -> tuple:
     free = tuple(free)
     from .peano_fit import BASE_BOUNDS
@@ -96,4 +104,4 @@ def element_values(result) -> dict:
                                if k.startswith(pre)}}
 
 
-__all__ = ["peano_data", "identify", "element_values", "check_free", "GAP_S"]
+__all__ = ["peano_data", "identify", "element_values", "check_free", "describe_split", "GAP_S"]

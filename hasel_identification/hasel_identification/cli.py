@@ -163,7 +163,7 @@ def _fit_curling(args, model, initial, progress):
     spec = FitSpec(base=model.params, free=free, initial=initial, bounds=_bounds(args.bounds),
                    log_scale=not args.no_log, extensions=_curling_extensions(model))
     est, val = load_split(args.data, args.validate, args)
-    _describe(args, est, val, spec.free)
+    _describe(args, est, val, spec.free, f"dt = {args.dt * 1e3:g} ms")
     result = identify(est, spec, validation=val, dt_s=args.dt, workers=args.workers,
                       max_nfev=args.max_nfev, progress=progress)
     if result.params is None:
@@ -174,14 +174,14 @@ def _fit_curling(args, model, initial, progress):
                              {"written_by": "hasel-identify"})
 
 
-def _describe(args, est, val, free):
+def _describe(args, est, val, free, how: str):
     if args.quiet:
         return
     for d in est + val:
         for line in io.describe(d):
             print(f"[hasel-identify] {line}", file=sys.stderr)
     print(f"[hasel-identify] {len(est)} estimation and {len(val)} validation dataset(s); "
-          f"free: {', '.join(free)}; dt = {args.dt * 1e3:g} ms", file=sys.stderr)
+          f"free: {', '.join(free)}; {how}", file=sys.stderr)
 
 
 def _fit_peano(args, model, initial):
@@ -195,7 +195,7 @@ def _fit_peano(args, model, initial):
                                 .split(",") if n.strip())
     est, val = load_split(args.data, args.validate, args, split=False)
     data = peano_cli.peano_data(est, val, check_split(args))
-    _describe(args, est, val, free)
+    _describe(args, est, val, free, f"family peano, validation: {peano_cli.describe_split(data)}")
     t0 = time.perf_counter()
     say = None if args.quiet else (lambda m: print(f"[hasel-identify] {m}", file=sys.stderr))
     res = peano_cli.identify(data, base, free, model.elements, progress=say)

@@ -10,8 +10,10 @@ A model file is YAML in SI units::
     units: {K_b: N*m/rad, ..., retention.C_r: F, retention.R_r: ohm}
     elements:                       # only when the model has elements
       retention: {C_r: 2.8e-10, R_r: 1.0e10}
-    written_by: hasel-diagnose      # provenance (read, not interpreted)
-    verdict: "Cause: retention (...)"
+
+Provenance (which tool wrote the file, the diagnosis's verdict) is written as
+``#`` comment lines at the top, so that every reader of parameter files reads the
+file unchanged.
 
 A file without ``elements`` is exactly a parameter file of its family, so every
 reader of parameter files (``HaselParameters.load_yaml``,
@@ -145,9 +147,6 @@ def model_to_dict(model: ModelFile) -> dict:
     d["units"] = units
     if elements:
         d[ELEMENTS_KEY] = elements
-    for k in META_KEYS:
-        if model.meta.get(k):
-            d[k] = str(model.meta[k])
     return d
 
 
@@ -157,7 +156,9 @@ def write_model_file(path, model: ModelFile) -> Path:
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(yaml.safe_dump(model_to_dict(model), sort_keys=False))
+    head = "".join(f"# {k}: {' '.join(str(model.meta[k]).split())}\n" for k in META_KEYS
+                   if model.meta.get(k))
+    p.write_text(head + yaml.safe_dump(model_to_dict(model), sort_keys=False, allow_unicode=True))
     return p
 
 
@@ -185,7 +186,7 @@ def model_from_dict(data: Mapping, family: str | None = None, require_elements=(
                              f"(give --family {fam}, or a file of the {family} family)")
     units = d.get("units") or {}
     elements = check_elements(fam, d.pop(ELEMENTS_KEY, None) or {}, units, where)
-    meta = {k: str(d.pop(k)) for k in META_KEYS if k in d}
+    meta = {k: str(d.pop(k)) for k in META_KEYS if k in d}     # older files: keys, not comments
     d["units"] = {k: v for k, v in dict(units).items() if "." not in str(k)}
     missing = [e for e in require_elements if e not in elements]
     if missing:
