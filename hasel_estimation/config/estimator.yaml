@@ -29,4 +29,5 @@
     max_consecutive_rejections: 10          # samples
     reacquire_after_rejections: 3           # samples
     max_gap_steps: 200                      # steps
+    linearization_reuse_steps: 10           # steps
     prediction: "fast"

@@ -70,6 +70,10 @@ PARAMETERS: dict[str, tuple] = {
     "max_gap_steps": (200, 1, 100000, "steps",
                       "longest gap between samples filled by prediction; longer gaps are "
                       "predicted over this many steps and flagged"),
+    "linearization_reuse_steps": (10, 1, 1000, "steps",
+                                  "prediction 'fast': one ZOH discretisation of the covariance "
+                                  "serves up to this many steps while the operating point stays "
+                                  "within 0.2 mrad and 25 V (V_C) of it; 1 = a new one every step"),
     "prediction": ("fast", None, None, "",
                    "prediction: 'fast' (filter on the fast path's reduced model, hasel_model.fast: "
                    "compiled TR-BDF2 mean, 3n+1 states; fits 1 kHz), 'fitted_dg' (full 5n "
@@ -105,6 +109,7 @@ class EstimatorConfig:
     max_consecutive_rejections: int = PARAMETERS["max_consecutive_rejections"][0]
     reacquire_after_rejections: int = PARAMETERS["reacquire_after_rejections"][0]
     max_gap_steps: int = PARAMETERS["max_gap_steps"][0]
+    linearization_reuse_steps: int = PARAMETERS["linearization_reuse_steps"][0]
     prediction: str = PARAMETERS["prediction"][0]
 
     def __post_init__(self):

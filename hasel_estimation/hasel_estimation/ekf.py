@@ -50,9 +50,16 @@ from scipy.stats import chi2
 from hasel_model import ConvergenceError, FittedDiscreteGradient, HaselModel
 from hasel_model.errors import InputError as ModelInputError
 
+from . import compiled as _ck
 from .config import EstimatorConfig
 from .initial import CurveTable, slow_manifold_charge, uniform_theta_for_tip
 from .linearization import ReducedStepLinearization, StepLinearization
+
+#: reuse of the fast prediction's discretisation (see ``linearization_reuse_steps`` and
+#: docs/estimation.md, "Cost"): the step's midpoint may be this far from the point the
+#: held discretisation was computed at, per link: theta in rad, V_C in V
+REUSE_THETA_RAD = 2e-4
+REUSE_CAPACITOR_V = 25.0
 
 
 class EstimatorInputError(ValueError):
@@ -118,9 +125,14 @@ class HaselEKF:
         Noise levels, gates and scheme (defaults: :class:`EstimatorConfig`).
     x0 : array_like, optional
         Initial state estimate (default: the rest state).
+    compiled : bool, optional
+        With ``prediction = "fast"``: run the step's arithmetic in the compiled kernels
+        of :mod:`.compiled` (default: when numba is installed) or in numpy/scipy (the
+        reference; the same results to round-off, ~6-10x slower). Ignored otherwise.
     """
 
-    def __init__(self, model: HaselModel, config: EstimatorConfig | None = None, x0=None):
+    def __init__(self, model: HaselModel, config: EstimatorConfig | None = None, x0=None,
+                 compiled: bool | None = None):
         if not isinstance(model, HaselModel):
             raise TypeError(f"model must be a HaselModel, got {type(model).__name__}")
         self.model = model
@@ -167,6 +179,22 @@ class HaselEKF:
                 self._Qd_const[-1, -1] = cfg.disturbance_rate_nm_per_rt_s ** 2 * cfg.dt_s
             self._Qd_rate = self._Qd_const / cfg.dt_s     # per second of prediction
             self._F = np.eye(self.nr)
+        self.compiled = self.fast and (_ck.HAVE_NUMBA if compiled is None else bool(compiled))
+        #: prediction steps taken and discretisations computed (fast prediction)
+        self.counts = {"steps": 0, "discretizations": 0}
+        if self.fast:
+            n = self.n
+            self._reuse_limits = np.array([float(cfg.linearization_reuse_steps),
+                                           REUSE_THETA_RAD, REUSE_CAPACITOR_V])
+            # the held discretisation: [valid, h, theta (n), V_C (n)] and Phi, gam_u, gam_p
+            self._lin_at = np.zeros(2 + 2 * n)
+            self._Phi = np.zeros((3 * n, 3 * n))
+            self._gam_u = np.zeros(3 * n)
+            self._gam_p = np.zeros((3 * n, n))
+            self._counts = np.zeros(3, dtype=np.int64)   # steps, discretisations, age
+            # FastSimulator.advance's step-size memory for the compiled path
+            self._adv_mem = np.zeros(4)
+            self._budget = self.fs.attempt_budget(2, 1)
         self.reset(x0)
 
     def _set_step(self, h: float) -> None:
@@ -219,6 +247,7 @@ class HaselEKF:
             self.z = self.fs.from_full(self.model, self.x)
             self.Pr = self.P[np.ix_(self._sel, self._sel)].copy()
             self._var_u = self.cfg.voltage_std_v ** 2
+            self._lin_at[0] = 0.0
             self._lift()
         self._x_prev = None
         self._nis.clear()
@@ -296,7 +325,9 @@ class HaselEKF:
     # ------------------------------------------------------------ predict
     def _predict_one_fast(self, U, flags, dU=0.0):
         """One step on the reduced state: mean by the fast path's integrator, covariance
-        by the ZOH discretisation of the reduced model linearised at the step's midpoint."""
+        by the ZOH discretisation of the reduced model linearised at the step's midpoint
+        (the held one while the midpoint is close to where it was computed: the
+        reference of :func:`.compiled.predict`)."""
         z, du, lin = self.z, self.d_u, self.lin
         z_new = None
         try:
@@ -305,13 +336,34 @@ class HaselEKF:
             flags.add("integrator_fallback")
         if z_new is not None and not np.all(np.isfinite(z_new)):
             z_new = None
+        cnt, at, lim, n = self._counts, self._lin_at, self._reuse_limits, self.n
         if z_new is not None:
             # midpoint linearisation: at rest dC/dtheta = 0 would hide the voltage's effect
-            Phi, _, gam_u, gam_p = lin.discretize(0.5 * (z + z_new), U, du)
+            zm = 0.5 * (z + z_new)
+            vc = None
+            reuse = at[0] > 0.0 and cnt[2] < lim[0] and at[1] == lin.h
+            if reuse:
+                vc = self.fs.derivative(zm, U)[1][1]
+                reuse = bool(np.all(np.abs(zm[0] - at[2:2 + n]) <= lim[1])
+                             and np.all(np.abs(vc - at[2 + n:]) <= lim[2]))
+            if not reuse:
+                self._Phi, _, self._gam_u, self._gam_p = lin.discretize(zm, U, du)
+                if vc is None:
+                    vc = self.fs.derivative(zm, U)[1][1]
+                at[0], at[1] = 1.0, lin.h
+                at[2:2 + n], at[2 + n:] = zm[0], vc
+                cnt[1] += 1
+                cnt[2] = 0
+            cnt[2] += 1
+            Phi, gam_u, gam_p = self._Phi, self._gam_u, self._gam_p
         else:
             Phi, dz_euler, gam_u, gam_p = lin.discretize(z, U, du)
+            self._Phi, self._gam_u, self._gam_p = Phi, gam_u, gam_p
+            at[0] = 0.0                    # a start-point discretisation is not reused
+            cnt[1] += 1
             z_new = z.copy()
             z_new[:3] += dz_euler.reshape(3, self.n)
+        cnt[0] += 1
         self.z = z_new
         N = lin.size
         F = self._F
@@ -328,12 +380,44 @@ class HaselEKF:
         self.Pr = 0.5 * (P + P.T)
         self._var_u = var_u
 
-    def _lift(self):
+    def _predict_compiled(self, U, steps, dU, flags):
+        """``steps`` steps at once in :func:`.compiled.predict` (same arithmetic as
+        :meth:`_predict_one_fast`)."""
+        cfg, fs, lin = self.cfg, self.fs, self.lin
+        z = np.ascontiguousarray(self.z, dtype=float)
+        fallback, self._var_u = _ck.predict(
+            z, self.Pr, float(self.d_u), float(U), float(dU), lin.h, int(steps),
+            fs.B, fs.E, fs.g, fs.CT, fs.LPT, fs.DLT, fs.rtol, fs.atol, fs.scale, fs.h_init_s,
+            fs.h_max_s, fs.restart_v, fs.rejac_v, fs.du_jump_nm, self._budget[0],
+            self._budget[1], lin._eps, lin._eps_u, lin._Z, lin._sA, lin._sf, lin._su,
+            lin._sout, self._Qd_const, cfg.voltage_std_v ** 2, cfg.torque_noise_nm_rt_s ** 2,
+            cfg.estimate_disturbance, self._adv_mem, self._lin_at, self._reuse_limits,
+            self._Phi, self._gam_u, self._gam_p, self._counts)
+        self.z = z
+        if fallback:
+            flags.add("integrator_fallback")
+
+    def _lift(self) -> bool:
         """Full state x and covariance P (full layout) from the reduced z, Pr.
 
         Q = C V_C also follows the voltage sample's own noise (its variance is added
         to the charge block; its correlation with the reduced state's error, through
-        the last prediction, is neglected)."""
+        the last prediction, is neglected). Compiled: returns whether z, Pr, x and P
+        are all finite (the reference path checks in :meth:`step`)."""
+        if self.compiled:
+            self.x = np.empty(self.nx)
+            self.P = np.empty((self.nz, self.nz))
+            self._std = np.empty(self.nz)
+            self._tip, self._tip_var, ok = _ck.lift(
+                np.ascontiguousarray(self.z, dtype=float), float(self.voltage_v), self.Pr,
+                self.cfg.voltage_std_v ** 2, self.fs.B, self.fs.E, self.fs.g, self.fs.CT,
+                self.fs.LPT, self.fs.DLT, self.x, self.P, self._std)
+            return bool(ok)
+        self._lift_reference()
+        return True
+
+    def _lift_reference(self):
+        """:meth:`_lift` in numpy; also keeps the lift's Jacobian (for the current row)."""
         N = self.lin.size
         x, T, t_u = self.lin.lift(self.z, self.voltage_v)
         self.x = x
@@ -382,10 +466,21 @@ class HaselEKF:
         """Propagate mean and covariance over ``steps`` steps of dt_s under U."""
         flags: set[str] = set()
         dU = float(voltage_v) - self.voltage_v
+        if self.compiled:
+            if int(steps) > 0:
+                self._predict_compiled(float(voltage_v), int(steps), dU, flags)
+            self._sync_counts()
+            return flags
         for _ in range(int(steps)):
             self._predict_one(float(voltage_v), flags, dU)
             dU = 0.0
+        if self.fast:
+            self._sync_counts()
         return flags
+
+    def _sync_counts(self):
+        self.counts["steps"] = int(self._counts[0])
+        self.counts["discretizations"] = int(self._counts[1])
 
     # ------------------------------------------------------------ update
     def _scalar_update(self, innovation, Hrow, var, flags, what):
@@ -492,7 +587,7 @@ class HaselEKF:
             t = float(time_s)
         except (TypeError, ValueError) as exc:
             raise EstimatorInputError(f"time_s must be a number of seconds, got {time_s!r}") from exc
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise EstimatorInputError(f"time_s must be finite, got {time_s!r}")
         flags: set[str] = set()
         U = _finite_or_none(voltage_v)
@@ -522,16 +617,23 @@ class HaselEKF:
         nis = float("nan")
         h = _finite_or_none(tip_m)
         if tip_valid and h is not None:
-            if self.fast:
+            if self.compiled:
+                nis, ok, innov, ddu = _ck.tip_update(self.z, self.Pr, self.fs.B[15], h,
+                                                     cfg.tip_std_m ** 2, self._gate)
+                self.d_u += ddu
+                if not ok:
+                    flags.add("outlier_rejected")
+            elif self.fast:
                 th = self.z[0]
                 Hr = np.zeros(self.nr)
                 Hr[:self.n] = self.model.geometry.tip_gradient(th)
                 innov = h - self.model.geometry.tip(th)
+                nis, ok = self._scalar_update(innov, Hr, cfg.tip_std_m ** 2, flags, "tip")
             else:
                 Hr, innov = self._tip_row(), h - self.model.tip_m(self.x)
-            nis, ok = self._scalar_update(innov, Hr, cfg.tip_std_m ** 2, flags, "tip")
+                nis, ok = self._scalar_update(innov, Hr, cfg.tip_std_m ** 2, flags, "tip")
             self._rejections = 0 if ok else self._rejections + 1
-            sign = float(np.sign(innov))
+            sign = float((innov > 0) - (innov < 0))
             if ok:
                 self._same_sign = 0
             elif self._same_sign and sign == self._last_sign:
@@ -549,7 +651,7 @@ class HaselEKF:
         cur = _finite_or_none(current_a)
         if cfg.use_current and current_valid and cur is not None:
             if self.fast:
-                self._lift()
+                self._lift_reference()
             y, Hy = self._current_row()
             if self.fast:
                 Hy = self._reduced_row(Hy)
@@ -559,15 +661,20 @@ class HaselEKF:
             flags.add("diverged")
             if h is not None:
                 flags.add("reacquired")
-        if self.fast:
-            ok = np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.Pr)) and \
-                np.isfinite(self.d_u)
-            if ok:
-                self._lift()
-                ok = np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))
-            if not ok:
-                self.x = np.full(self.nx, np.nan)
-        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
+        if self.compiled:
+            # the lift checks z, Pr and its own x, P
+            garbage = not (math.isfinite(self.d_u) and self._lift())
+        else:
+            if self.fast:
+                ok = np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.Pr)) and \
+                    np.isfinite(self.d_u)
+                if ok:
+                    self._lift()
+                    ok = np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))
+                if not ok:
+                    self.x = np.full(self.nx, np.nan)
+            garbage = not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P)))
+        if garbage:
             # never hand out garbage: restart at the last tip seen (or rest)
             self._restart(h if h is not None else 0.0, U, t)
             flags.add("diverged")
@@ -607,6 +714,16 @@ class HaselEKF:
 
     def _estimate(self, t, U, nis, flags, diverged) -> Estimate:
         P = self.P
+        status = "+".join(sorted(flags)) if flags else "ok"
+        if self.compiled:
+            d = self._std
+            return Estimate(
+                time_s=t, x=self.x.copy(), covariance=P[:self.nx, :self.nx].copy(),
+                std_dev=d[:self.nx].copy(), tip_m=float(self._tip),
+                tip_std_m=math.sqrt(max(self._tip_var, 0.0)), voltage_v=U,
+                disturbance_nm=float(self.d_u) if self.cfg.estimate_disturbance else 0.0,
+                disturbance_std_nm=float(d[-1]) if self.cfg.estimate_disturbance else 0.0,
+                nis=float(nis), status=status, diverged=bool(diverged), full_covariance=P.copy())
         d = np.sqrt(np.maximum(np.diagonal(P), 0.0))
         if self.fast:
             Ht = self.model.geometry.tip_gradient(self.z[0])
@@ -614,7 +731,6 @@ class HaselEKF:
         else:
             H = self._tip_row()
             tip_var = float(H @ P @ H)
-        status = "+".join(sorted(flags)) if flags else "ok"
         return Estimate(
             time_s=t, x=self.x.copy(), covariance=P[:self.nx, :self.nx].copy(),
             std_dev=d[:self.nx].copy(), tip_m=self.model.tip_m(self.x),

@@ -219,61 +219,16 @@ class StepLinearization:
 
 
 # ---------------------------------------------------------------- the fast path's model
-try:  # numba compiles the finite-difference Jacobian when installed (as hasel_model.fast)
-    from numba import njit as _njit
-except ImportError:  # pragma: no cover - exercised only without numba
-    def _njit(*args, **kwargs):  # type: ignore[no-redef]
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
-
 from hasel_model.fast import FastSimulator  # noqa: E402
-from hasel_model.fast import kernel as _fast_kernel  # noqa: E402
 
-_fast_rhs = _fast_kernel.rhs
-
-#: filter rows of the reduced state: theta, p, phi (rows 0..2 of the fast path's (5, n) state)
-REDUCED_ROWS = 3
-
+from .compiled import ROWS as REDUCED_ROWS  # noqa: E402  (theta, p, phi)
+from .compiled import jacobian as _reduced_jacobian  # noqa: E402
 
 #: a change of d_u smaller than this between two advances is no jump, N*m: the filter's
 #: d_u estimate changes a little at every sample, and restarting the fast path's step
 #: size from 1e-5 s each time would cost ~2-3x its work per update (only the first
 #: trial step depends on it; the error control is the same)
 DU_JUMP_NM = 1e-3
-
-
-# cache=False: numba's cache does not notice a change of the callee (hasel_model's kernel)
-@_njit(cache=False)
-def _reduced_jacobian(x, U, du, B, E, g_tip, CT, LPT, DLT, eps, eps_u, J, bu, f0):
-    """Central differences of the fast path's rhs in rows theta, p, phi (each perturbed
-    state alone: the links' coupling is kept), into J (3n, 3n); dF/dU into bu (3n,);
-    the rhs at x into f0 (3n,)."""
-    n = x.shape[1]
-    xp = x.copy()
-    fp = np.empty((5, n))
-    fm = np.empty((5, n))
-    aux = np.empty((4, n))
-    _fast_rhs(x, U, du, B, E, g_tip, CT, LPT, DLT, fp, aux)
-    for s in range(REDUCED_ROWS):
-        for i in range(n):
-            f0[s * n + i] = fp[s, i]
-    for r in range(REDUCED_ROWS):
-        h = eps[r]
-        for j in range(n):
-            xp[r, j] = x[r, j] + h
-            _fast_rhs(xp, U, du, B, E, g_tip, CT, LPT, DLT, fp, aux)
-            xp[r, j] = x[r, j] - h
-            _fast_rhs(xp, U, du, B, E, g_tip, CT, LPT, DLT, fm, aux)
-            xp[r, j] = x[r, j]
-            for s in range(REDUCED_ROWS):
-                for i in range(n):
-                    J[s * n + i, r * n + j] = (fp[s, i] - fm[s, i]) / (2.0 * h)
-    _fast_rhs(x, U + eps_u, du, B, E, g_tip, CT, LPT, DLT, fp, aux)
-    _fast_rhs(x, U - eps_u, du, B, E, g_tip, CT, LPT, DLT, fm, aux)
-    for s in range(REDUCED_ROWS):
-        for i in range(n):
-            bu[s * n + i] = (fp[s, i] - fm[s, i]) / (2.0 * eps_u)
 
 
 class ReducedStepLinearization:
