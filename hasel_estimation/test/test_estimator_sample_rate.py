@@ -90,3 +90,64 @@ def test_runs_of_dropped_samples_do_not_change_the_period(drop_fraction):
     assert plain > 1.1e-3 or drop_fraction < 0.5
     dt, advice = feed(SampleRate(), stamps, 1e-3)
     assert advice == [] and dt == 1e-3
+
+
+def _follow(rate, stamps, dt_s):
+    """Feed stamps; returns the advised steps."""
+    return feed(rate, stamps, dt_s)[1]
+
+
+@pytest.mark.parametrize("dt0", [1e-3, 2e-3])
+def test_a_jittery_stream_at_a_constant_rate_changes_the_step_at_most_once(dt0):
+    # issue 27: 60 s of a 1 kHz stream, +-15 % jitter, runs of dropped samples (a loaded
+    # subscriber) and now and then a late sample followed by an early one: the step in
+    # use is changed once when it does not match, never when it does
+    rng = np.random.default_rng(27)
+    t, stamps = 0.0, []
+    for k in range(60_000):
+        t += 1e-3 * (1.0 + 0.15 * rng.uniform(-1, 1))
+        late = 1e-3 * rng.exponential(0.3) if rng.uniform() < 0.02 else 0.0
+        burst = (k // 700) % 3 == 1
+        if not (burst and rng.uniform() < 0.5):
+            stamps.append(t + late)
+    advice = _follow(SampleRate(), np.maximum.accumulate(stamps), dt0)
+    assert len(advice) == (0 if dt0 == 1e-3 else 1), advice
+    assert all(a == pytest.approx(1e-3, rel=SampleRate().tolerance) for a in advice)
+
+
+def _flapping_stream(seconds, period_s=1e-3, phase_s=2.0, skip=3):
+    """A 1 kHz stream seen by an estimator that alternately keeps up (every sample) and
+    falls behind (every ``skip``-th sample) for ``phase_s`` each."""
+    stamps = []
+    for k in range(int(seconds / period_s)):
+        t = k * period_s
+        behind = int(t / phase_s) % 2 == 1
+        if not behind or k % skip == 0:
+            stamps.append(t)
+    return stamps
+
+
+def test_a_flapping_stream_changes_the_step_a_bounded_number_of_times():
+    # the churn's mechanism: behind at 1 ms steps, caught up at 3 ms, behind again...
+    stamps = _flapping_stream(120.0)
+    unbounded = _follow(SampleRate(hold_s=0.0, max_hold_s=0.0), stamps, 1e-3)
+    assert len(unbounded) > 40             # without the hold the step flaps with the stream
+    rate = SampleRate()
+    bounded = _follow(rate, stamps, 1e-3)
+    # each flap back doubles the hold (2 s .. 60 s): log2(60 / 2) + 120 / 60 + 1 changes
+    assert 1 <= len(bounded) <= 9, bounded
+    assert rate.changes == len(bounded) and rate.hold_s == rate.max_hold_s
+
+
+def test_a_real_change_of_rate_is_followed_within_the_hold():
+    # after a flap back the hold is long; a genuinely new rate resets it
+    stamps = list(np.arange(1, 4001) * 1e-3)                        # 4 s at 1 kHz
+    stamps += list(stamps[-1] + np.arange(1, 3001) * 2e-3)          # 6 s at 500 Hz
+    stamps += list(stamps[-1] + np.arange(1, 5001) * 0.25e-3)       # 1.25 s at 4 kHz
+    advice = _follow(SampleRate(), stamps, 1e-3)
+    assert advice == [pytest.approx(2e-3), pytest.approx(0.25e-3)]
+
+
+def test_bad_hold():
+    with pytest.raises(ValueError, match="hold_s"):
+        SampleRate(hold_s=5.0, max_hold_s=1.0)

@@ -14,6 +14,10 @@ The filter's step follows the measurement rate (``follow_measurement_rate``,
 between measurements differs from ``dt_s`` by more than 10 %, ``dt_s`` is set to
 it, so each measurement costs one prediction step and the estimates keep the
 measurement rate (issue 19: 1 ms steps against a 457 Hz DAQ delivered 345 Hz).
+How often is bounded in the core (``SampleRate``: a hold between changes that doubles
+on every flap back), and the node logs the changes it makes itself at most every 30 s
+(issue 27: 1255 "settings changed" lines in 10 minutes); a change set from outside is
+logged every time.
 
 The model: ``n_subsystems`` and ``parameters_file`` as in every model-using node
 (:mod:`hasel_ros.model_params`; a file with another ``n`` is refused at start).
@@ -98,7 +102,8 @@ class EstimatorNode(Node):
         sub_qos = copy.copy(qos.MEASUREMENT.sub)
         sub_qos.depth = self.p["measurement_depth"]
         self.create_subscription(RigMeasurement, names.MEASUREMENT, self._on_meas, sub_qos)
-        self.count = self.rejected_messages = 0
+        self.count = self.rejected_messages = self.rate_changes = 0
+        self._following = False      # True while the rate follower sets dt_s
         self.get_logger().info(
             f"n={self.model.n}, prediction={self.cfg.prediction}, dt={self.cfg.dt_s} s"
             f"{' (follows the measurements)' if self.rate else ''}, tip_std="
@@ -106,7 +111,8 @@ class EstimatorNode(Node):
 
     def on_exit(self) -> None:
         print(f"hasel_estimator: published {self.count} estimates, rejected "
-              f"{self.rejected_messages} measurements; dt_s = {self.cfg.dt_s:g} s", flush=True)
+              f"{self.rejected_messages} measurements; dt_s = {self.cfg.dt_s:g} s "
+              f"({self.rate_changes} set by the rate follower)", flush=True)
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):
@@ -125,7 +131,12 @@ class EstimatorNode(Node):
                 return SetParametersResult(successful=False, reason=str(exc))
             try:    # the same layout and prediction: go on from the state (e.g. a new dt_s)
                 self.cfg, self.ekf = cfg, self.ekf.continued(cfg)
-                self.get_logger().info(f"settings changed ({changes}): the filter goes on")
+                if self._following:
+                    self.get_logger().info(f"dt_s follows the measurements: {cfg.dt_s:g} s "
+                                           f"(change {self.rate_changes + 1})",
+                                           throttle_duration_sec=30.0)
+                else:
+                    self.get_logger().info(f"settings changed ({changes}): the filter goes on")
             except EstimatorInputError:
                 self.cfg, self.ekf, self._fresh = cfg, HaselEKF(self.model, cfg), True
                 self.get_logger().info(f"settings changed ({changes}): filter restarted")
@@ -134,7 +145,12 @@ class EstimatorNode(Node):
     def _follow_rate(self, t: float) -> None:
         dt = self.rate.add(t, self.cfg.dt_s)
         if dt is not None:
-            result = self.set_parameters([Parameter("dt_s", value=float(dt))])[0]
+            self._following = True
+            try:
+                result = self.set_parameters([Parameter("dt_s", value=float(dt))])[0]
+            finally:
+                self._following = False
+            self.rate_changes += result.successful
             if not result.successful:
                 self.get_logger().warning(f"dt_s cannot follow the measured interval {dt:g} s: "
                                           f"{result.reason}", throttle_duration_sec=10.0)
