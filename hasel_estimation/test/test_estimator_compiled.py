@@ -11,7 +11,7 @@ from scipy.linalg import expm as scipy_expm
 
 from hasel_estimation import compiled as ck
 from hasel_estimation.config import EstimatorConfig
-from hasel_estimation.ekf import REUSE_CAPACITOR_V, REUSE_THETA_RAD, HaselEKF
+from hasel_estimation.ekf import REUSE_THETA_RAD, HaselEKF
 from hasel_model import EquilibriumSolver
 from hasel_model.fast import FastSimulator
 
