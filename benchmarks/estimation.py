@@ -12,6 +12,18 @@
    ``exponential_euler``), against one step of the model's DG integrator and one
    1 ms advance of the fast path, measured in the same run: median and minimum
    over 7 blocks of 200 updates (the machine is shared; the median is the figure).
+0. The estimator's cost per sample (issue 27): one whole ``HaselEKF.step`` (prediction,
+   linearisation, covariance, update, lift) with the defaults (``fast``, compiled,
+   ``linearization_reuse_steps``) at 1 kHz, on a hold at 2 cm and on a 3 kV chirp (where
+   the discretisation is renewed at most steps), wall-clock median of blocks and
+   its ratio to the 1 ms sample period; the old path (the numpy reference,
+   ``compiled=False``, a discretisation every step) measured in the same run as the
+   baseline; beside them the truth stand-in's cost per message (``hasel_sim``'s
+   ``truth_estimator``: relabel and publish one serialized ground truth) and the
+   estimator node's (``_on_meas``: step, message, publish), both in-process on a
+   private ROS context (domain 231, namespace ``/hasel_cost_probe``, nothing listens).
+   CPU-time medians (``process_time``) are printed beside the wall-clock ones: on a
+   loaded machine the wall clock also counts the time the process waited for a core.
 
 Sensor model: laser noise 10 um, voltage-monitor noise 5 V (the estimator's
 defaults); the monitor reads the voltage applied to the plant (U + d_a).
@@ -23,7 +35,11 @@ RMS tip error during the disturbance windows).
 The accuracy parts (1, 2) run the filter with ``--prediction`` (default: the
 estimator's default, ``fast``).
 
-Usage: .venv/bin/python benchmarks/estimation.py [--rate HZ] [--quick] [--prediction P]
+Usage: .venv/bin/python benchmarks/estimation.py [--rate HZ] [--quick] [--cost-only]
+       [--prediction P] [--blocks N] [--block-size N]
+
+``--quick``: shorter chirp, fig. 7 to 6 s, and 3 blocks of cost; ``--cost-only``: part 0
+only (about 30 s).
 """
 from __future__ import annotations
 
@@ -32,6 +48,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # see docs/estimation.md, "Cost"
 
 import argparse
+import tempfile
 import time
 
 import numpy as np
@@ -136,6 +153,127 @@ def _blocks(fn, blocks=7, n=200):
     return float(np.median(per)), float(np.min(per))
 
 
+def _blocks2(fn, blocks, n):
+    """(wall median, wall min, CPU median) us per call of fn(k) over blocks of n calls."""
+    wall, cpu, k = [], [], 0
+    for _ in range(blocks):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(n):
+            fn(k)
+            k += 1
+        wall.append(1e6 * (time.perf_counter() - t0) / n)
+        cpu.append(1e6 * (time.process_time() - c0) / n)
+    return float(np.median(wall)), float(np.min(wall)), float(np.median(cpu))
+
+
+def step_cost_us(model, cfg, x_eq, tip, blocks, n, compiled=None, chirp=False):
+    """Cost of one whole HaselEKF.step at 1 kHz: on the hold at x_eq, or (chirp) on a
+    3 kV chirp of the fast path's truth; returns (_blocks2, counts)."""
+    from hasel_model.fast import FastSimulator
+    ekf = HaselEKF(model, cfg, x0=x_eq, compiled=compiled)
+    rng = np.random.default_rng(7)
+    K = blocks * n + 20
+    dt = cfg.dt_s
+    if chirp:
+        fs = FastSimulator(model.params)
+        t = np.arange(K + 1) * dt
+        u = 5000.0 + 3000.0 * np.sin(2 * np.pi * (0.2 * t[:-1] + 1.6 * t[:-1] ** 2))
+        tips = fs.simulate(t, (t[:-1], u), x0=fs.from_full(model, x_eq)).tip_m[1:]
+    else:
+        u, tips = np.full(K, 8862.0), np.full(K, tip)
+    noise = rng.normal(size=(K, 2)) * [cfg.tip_std_m, cfg.voltage_std_v]
+    for k in range(20):
+        ekf.step((k + 1) * dt, tips[k] + noise[k, 0], True, u[k] + noise[k, 1])
+
+    def one(k):
+        k += 20
+        ekf.step((k + 1) * dt, tips[k] + noise[k, 0], True, u[k] + noise[k, 1])
+    return _blocks2(one, blocks, n), dict(ekf.counts)
+
+
+def ros_costs_us(model, x_eq, tip, blocks, n):
+    """Per-message cost of the truth stand-in and of the estimator node, in-process on a
+    private context (domain 231, namespace /hasel_cost_probe); None without rclpy."""
+    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="hasel-bench-rosl."))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    try:
+        import rclpy
+        from rclpy.serialization import serialize_message
+
+        from hasel_estimation.nodes.estimator_node import EstimatorNode
+        from hasel_interfaces.msg import RigMeasurement, StateEstimate
+        from hasel_sim.nodes.truth_estimator import TRUTH_STATUS, TruthEstimator
+    except ImportError as exc:
+        print(f"# no ROS costs: {exc}")
+        return None
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=231,
+               args=["--ros-args", "-r", "__ns:=/hasel_cost_probe", "--log-level", "warn"])
+    try:
+        truth = TruthEstimator(context=ctx)
+        s = model.split(x_eq)
+        msg = StateEstimate(n=model.n, theta_rad=s["theta"].tolist(), l_p_m=s["l_p"].tolist(),
+                            p_nms=s["p"].tolist(), phi_wb=s["phi"].tolist(), q_c=s["Q"].tolist(),
+                            tip_m=float(tip), voltage_v=8862.0, std_dev=[0.0] * model.size,
+                            status=TRUTH_STATUS)
+        raw = serialize_message(msg)
+        relay = _blocks2(lambda k: truth._on_truth(raw), blocks, n)
+        assert truth.slow == 0, "the stand-in took its slow path"
+        est = EstimatorNode(context=ctx)
+        rng = np.random.default_rng(3)
+        meas = []
+        for k in range(blocks * n + 20):
+            m = RigMeasurement(tip_m=float(tip + 1e-5 * rng.normal()), tip_valid=True,
+                               voltage_v=float(8862.0 + 5.0 * rng.normal()))
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(1_000_000_000 + k * 1_000_000,
+                                                                1_000_000_000)
+            meas.append(m)
+        est.ekf.reset(x_eq)
+        est._fresh = False
+        for k in range(20):
+            est._on_meas(meas[k])
+        node = _blocks2(lambda k: est._on_meas(meas[k + 20]), blocks, n)
+        truth.destroy_node()
+        est.destroy_node()
+        return relay, node
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def whole_step_costs(model, x_eq, tip, blocks, n):
+    """Part 0: the estimator's cost per sample and its baselines (see the docstring)."""
+    cfg = EstimatorConfig(dt_s=1e-3)
+    new, c_new = step_cost_us(model, cfg, x_eq, tip, blocks, n)
+    old, c_old = step_cost_us(model, cfg.replace(linearization_reuse_steps=1), x_eq, tip,
+                              blocks, n, compiled=False)
+    nore, _ = step_cost_us(model, cfg.replace(linearization_reuse_steps=1), x_eq, tip,
+                           blocks, n)
+    chirp, c_chirp = step_cost_us(model, cfg, x_eq, tip, blocks, n, chirp=True)
+    chirp_old, _ = step_cost_us(model, cfg.replace(linearization_reuse_steps=1), x_eq, tip,
+                                blocks, n, compiled=False, chirp=True)
+    print(f"ekf_step_cost_us: {new[0]:.1f} (min {new[1]:.1f}, CPU {new[2]:.1f}; hold at 2 cm, "
+          f"fast, compiled, {c_new['discretizations']} discretisations in "
+          f"{c_new['steps']} steps)")
+    print(f"ekf_step_cost_ratio_to_1ms: {new[0] / 1000.0:.4f}")
+    print(f"ekf_step_cost_old_path_us: {old[0]:.1f} (min {old[1]:.1f}, CPU {old[2]:.1f}; numpy "
+          f"reference, {c_old['discretizations']} discretisations in {c_old['steps']} steps)")
+    print(f"ekf_step_cost_ratio_old_to_new: {old[0] / new[0]:.2f} (CPU {old[2] / new[2]:.2f})")
+    print(f"ekf_step_cost_compiled_no_reuse_us: {nore[0]:.1f} (min {nore[1]:.1f}, "
+          f"CPU {nore[2]:.1f})")
+    print(f"ekf_step_cost_chirp_us: {chirp[0]:.1f} (min {chirp[1]:.1f}, CPU {chirp[2]:.1f}; "
+          f"{c_chirp['discretizations']} discretisations in {c_chirp['steps']} steps; old "
+          f"path {chirp_old[0]:.1f}, ratio {chirp_old[0] / chirp[0]:.2f}; "
+          f"ratio to 1 ms {chirp[0] / 1000.0:.4f})")
+    ros = ros_costs_us(model, x_eq, tip, blocks, n)
+    if ros is not None:
+        relay, node = ros
+        print(f"truth_stand_in_cost_per_message_us: {relay[0]:.1f} (min {relay[1]:.1f}, "
+              f"CPU {relay[2]:.1f}; relabel + publish)")
+        print(f"ekf_node_cost_per_message_us: {node[0]:.1f} (min {node[1]:.1f}, "
+              f"CPU {node[2]:.1f}; step + message + publish; ratio to the stand-in "
+              f"{node[0] / relay[0]:.1f}; ratio to 1 ms {node[0] / 1000.0:.4f})")
+
+
 def cost_us(model, cfg, x_eq, tip, blocks=7, n=200):
     """Cost per update at the equilibrium for 8862 V, with sensor noise on both inputs."""
     ekf = HaselEKF(model, cfg, x0=x_eq)
@@ -152,7 +290,13 @@ def cost_us(model, cfg, x_eq, tip, blocks=7, n=200):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--rate", type=float, default=500.0)
-    ap.add_argument("--quick", action="store_true", help="shorter chirp, fig. 7 to 6 s")
+    ap.add_argument("--quick", action="store_true",
+                    help="shorter chirp, fig. 7 to 6 s, 3 blocks of cost")
+    ap.add_argument("--cost-only", action="store_true",
+                    help="only the cost per sample of a whole step (part 0)")
+    ap.add_argument("--blocks", type=int, default=None,
+                    help="blocks of the whole-step cost (default 7, --quick 3)")
+    ap.add_argument("--block-size", type=int, default=200, help="steps per block")
     ap.add_argument("--prediction", default=EstimatorConfig().prediction,
                     help="prediction of the filter in the accuracy runs")
     args = ap.parse_args()
@@ -163,10 +307,17 @@ def main():
           f"voltage monitor {cfg.voltage_std_v:g} V, d_u estimated: {cfg.estimate_disturbance}")
     print(f"# load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
-    # --- 3. cost first (quiet machine state matters), at 1 kHz: the issue-7 budget
+    # --- 0. the whole step's cost per sample, first (quiet machine state matters)
     from hasel_model import EquilibriumSolver
     from hasel_model.fast import FastSimulator
     eq = EquilibriumSolver(model).at_voltage(8862.0)
+    blocks = args.blocks if args.blocks is not None else (3 if args.quick else 7)
+    whole_step_costs(model, eq.state, eq.tip_m, blocks, args.block_size)
+    if args.cost_only:
+        print(f"# load average at end: {os.getloadavg()[0]:.2f}")
+        return
+
+    # --- 3. cost per update at 1 kHz: the issue-7 budget
     ccfg = EstimatorConfig(dt_s=1e-3)
     integ = FittedDiscreteGradient(model, ccfg.dt_s)
     xs = [eq.state.copy()]
