@@ -180,8 +180,7 @@ class HaselEKF:
             self._Qd_rate = self._Qd_const / cfg.dt_s     # per second of prediction
             self._F = np.eye(self.nr)
         self.compiled = self.fast and (_ck.HAVE_NUMBA if compiled is None else bool(compiled))
-        #: prediction steps taken and discretisations computed (fast prediction)
-        self.counts = {"steps": 0, "discretizations": 0}
+        self._counts = np.zeros(3, dtype=np.int64)   # steps, discretisations, age
         if self.fast:
             n = self.n
             self._reuse_limits = np.array([float(cfg.linearization_reuse_steps),
@@ -191,7 +190,6 @@ class HaselEKF:
             self._Phi = np.zeros((3 * n, 3 * n))
             self._gam_u = np.zeros(3 * n)
             self._gam_p = np.zeros((3 * n, n))
-            self._counts = np.zeros(3, dtype=np.int64)   # steps, discretisations, age
             # FastSimulator.advance's step-size memory for the compiled path
             self._adv_mem = np.zeros(4)
             self._budget = self.fs.attempt_budget(2, 1)
@@ -469,18 +467,18 @@ class HaselEKF:
         if self.compiled:
             if int(steps) > 0:
                 self._predict_compiled(float(voltage_v), int(steps), dU, flags)
-            self._sync_counts()
             return flags
         for _ in range(int(steps)):
             self._predict_one(float(voltage_v), flags, dU)
             dU = 0.0
-        if self.fast:
-            self._sync_counts()
         return flags
 
-    def _sync_counts(self):
-        self.counts["steps"] = int(self._counts[0])
-        self.counts["discretizations"] = int(self._counts[1])
+    @property
+    def counts(self) -> dict:
+        """Prediction steps taken and ZOH discretisations computed since the filter was
+        made (``prediction = "fast"``; 0 otherwise): their ratio is how often the
+        linearisation is renewed (``linearization_reuse_steps``)."""
+        return {"steps": int(self._counts[0]), "discretizations": int(self._counts[1])}
 
     # ------------------------------------------------------------ update
     def _scalar_update(self, innovation, Hrow, var, flags, what):
