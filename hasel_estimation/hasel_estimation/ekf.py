@@ -12,7 +12,11 @@ TR-BDF2 integrator (``FastSimulator.advance``), the covariance by the ZOH
 discretisation of the reduced model (:class:`.linearization.ReducedStepLinearization`).
 The full state x and its covariance are lifted from the reduced ones after every
 sample (``Estimate`` and :attr:`HaselEKF.x`, :attr:`HaselEKF.P` keep the full
-layout; writing to them has no effect in this mode).
+layout; writing to them has no effect in this mode). The step's arithmetic runs in
+the compiled kernels of :mod:`.compiled` when numba is installed (``compiled=``; the
+numpy code here is their reference), and one discretisation serves up to
+``linearization_reuse_steps`` steps while the operating point moves little
+(docs/estimation.md, "Cost per sample: the compiled step").
 
 Per sample (:meth:`HaselEKF.step`):
 
