@@ -182,9 +182,11 @@ from hasel_interfaces.msg import StateEstimate  # noqa: F401
 print("    ok: " + ", ".join(sorted(sys.argv[1:] + ["hasel_interfaces"])))
 EOF
 
-step "compile hasel_model's fast-path kernels (numba cache)"
+step "compile the fast-path and estimator kernels (numba cache)"
 AMENT_PREFIX_PATH="$VENV" OPENBLAS_NUM_THREADS=1 "$PY" -c \
     'from hasel_model.fast import warm_up; print(f"    compiled or loaded in {warm_up():.1f} s")'
+AMENT_PREFIX_PATH="$VENV" OPENBLAS_NUM_THREADS=1 "$PY" -c \
+    'from hasel_estimation.compiled import warm_up; print(f"    estimator kernels compiled or loaded in {warm_up():.1f} s")'
 
 STEP="done"
 stamp_set all "$ALL_HASH"

@@ -531,3 +531,23 @@ def lift(z, U, Pr, var_u, B, E, g_tip, CT, LPT, DLT, x, P, std):
         for j in range(n):
             var += Ht[i] * Pr[i, j] * Ht[j]
     return tip, var, ok
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) the filter's kernels once; returns the seconds
+    it took. ``scripts/setup.sh`` calls it, as it calls ``hasel_model.fast.warm_up``, so
+    that the first estimator start after an install does not spend 10-30 s compiling
+    before it is ready."""
+    import time
+
+    from hasel_model import HaselModel, HaselParameters
+
+    from .config import EstimatorConfig
+    from .ekf import HaselEKF
+
+    t0 = time.perf_counter()
+    ekf = HaselEKF(HaselModel(HaselParameters.default(4)), EstimatorConfig(), compiled=True)
+    ekf.initialize_from_measurement(0.005, 1000.0, time_s=0.0)
+    for k in range(1, 4):
+        ekf.step(k * 1e-3, 0.005, True, 1000.0, 0.0, False)
+    return time.perf_counter() - t0
