@@ -17,6 +17,25 @@ class CorruptDataError(DataError):
     """A bag or file cannot be read: not a bag, truncated, undecodable messages."""
 
 
+class TypeMismatchError(CorruptDataError):
+    """A topic was recorded with another definition of its message type than the one that can
+    decode it (the type hash recorded with the topic matches neither the definition stored in
+    the bag nor this package's), or its definition lacks a field the reader needs.
+
+    Attributes
+    ----------
+    topic, msgtype : str
+    recorded_hash : str
+        The RIHS01 hash recorded with the topic ("" when none was).
+    """
+
+    def __init__(self, message, topic="", msgtype="", recorded_hash=""):
+        super().__init__(message)
+        self.topic = topic
+        self.msgtype = msgtype
+        self.recorded_hash = recorded_hash
+
+
 class MissingChannelError(DataError):
     """A topic, column or variable that the mapping names is not in the file.
 
