@@ -2,7 +2,8 @@
 
 A folder is scanned (not recursively into bags): every ``.csv``/``.txt``/``.tsv``,
 ``.mat``, ``.mcap``, ``.db3`` file and every rosbag2 folder (one with a
-``metadata.yaml``) is one record. Sub-folders that are not bags are scanned too,
+``metadata.yaml``, or a cut one without it that holds only its own ``.mcap`` files) is one
+record. Sub-folders that are not bags are scanned too,
 and their name becomes the record's actuator id when the file gives none.
 
 A manifest (docs/batch.md)::
@@ -64,7 +65,15 @@ class RecordEntry:
 
 
 def is_bag_folder(p: Path) -> bool:
-    return p.is_dir() and (p / "metadata.yaml").is_file()
+    """A rosbag2 folder: with a ``metadata.yaml``, or -- a bag cut off by a kill or a full disk,
+    which has none -- holding only its own MCAP files (``<folder>.mcap``, ``<folder>_<k>.mcap``)."""
+    if not p.is_dir():
+        return False
+    if (p / "metadata.yaml").is_file():
+        return True
+    files = [f for f in p.iterdir() if not f.name.startswith(".")]
+    return bool(files) and all(f.is_file() and f.suffix.lower() == ".mcap"
+                               and (f.stem == p.name or f.stem.startswith(p.name + "_")) for f in files)
 
 
 def _date_from_name(stem: str) -> str:

@@ -29,7 +29,7 @@ from .archive import RecordEntry, content_hash, load_archive
 from .executor import iter_tasks
 from .tasks import Settings, run_record
 
-META_COLUMNS = ["record", "path", "actuator", "date", "family", "status", "error_kind", "error",
+META_COLUMNS = ["record", "path", "actuator", "date", "family", "status", "error_kind", "error", "cut",
                 "duplicate_of", "reused", "wall_s", "worker", "inner_workers", "input_hash", "settings_hash"]
 KEEP_STATUS = ("ok", "failed")      # failed: only with error_kind data or fit (see module docstring)
 

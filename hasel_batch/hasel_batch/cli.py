@@ -6,7 +6,9 @@
 
 ARCHIVE is a folder of bags/CSV/.mat or a manifest YAML (docs/batch.md). Exit
 codes: 0 every record done (or skipped as unchanged), 1 some records failed
-(the table and report say which and why), 2 bad arguments or archive.
+(the table and report say which and why), 2 bad arguments or archive. A record cut
+off at its end (a killed recorder's bag) is done on what was complete; its ``cut``
+column and a "cut:" line say what was cut.
 """
 from __future__ import annotations
 
@@ -75,6 +77,8 @@ def run(argv=None) -> int:
     for r in table:
         if r["status"] == "failed":
             print(f"failed: {r['record']} ({r['error_kind']}): {r['error']}", file=sys.stderr)
+        elif r.get("cut"):
+            print(f"cut: {r['record']}: done on what was complete: {r['cut']}", file=sys.stderr)
     print(f"{len(table)} records: {sum(r['status'] == 'ok' for r in table)} ok, {n_fail} failed, "
           f"{sum(r['status'] == 'duplicate' for r in table)} duplicate, "
           f"{sum(bool(r.get('reused')) for r in table)} skipped as unchanged")

@@ -132,6 +132,14 @@ def write_report(table: list[dict], out_dir) -> Path:
             reason = str(r.get("error", "")).replace("|", "\\|").replace("\n", " ")
             lines.append(f"| {r['record']} | {r.get('error_kind', '')} | {reason} |")
         lines.append("")
+    cut = [r for r in table if r.get("cut") and r.get("status") != "duplicate"]
+    if cut:
+        lines += ["## Cut records (done on what was complete)", "", "| record | status | what was cut |",
+                  "|---|---|---|"]
+        for r in cut:
+            text = str(r["cut"]).replace("|", "\\|").replace("\n", " ")
+            lines.append(f"| {r['record']} | {r.get('status', '')} | {text} |")
+        lines.append("")
     if dups:
         lines += ["## Duplicates (same bytes as an earlier record; not run again)", ""]
         lines += [f"- {r['record']} = {r['duplicate_of']}" for r in dups]

@@ -8,7 +8,9 @@ parameters are the diagnosis's baseline (the pipeline hasel-identify ->
 hasel-diagnose --baseline). A bad record (unreadable, wrong units, too short)
 or a fit that fails gives a row with ``status="failed"``, the error's kind
 ("data" or "fit") and its message; anything else the task raises is caught by
-the executor and reported as kind "crash".
+the executor and reported as kind "crash". A record cut off at its end (a bag whose
+recorder was killed, a CSV whose last line was cut) is done on what was complete and its
+row's ``cut`` says what was cut.
 """
 from __future__ import annotations
 
@@ -187,13 +189,16 @@ def run_record(path, validate=(), settings: Settings | None = None, inner_worker
     from hasel_identification import FitError, FitSpec, IdentificationError, identify
     from hasel_model import HaselModelError
 
+    from hasel_identification.io import cut_text
+
     settings = Settings() if settings is None else settings
-    row = {"status": "ok", "error_kind": "", "error": ""}
+    row = {"status": "ok", "error_kind": "", "error": "", "cut": ""}
     detail = {}
     try:
         est = load_dataset(path, settings, "estimation")
         val = [load_dataset(v, settings, "validation").replace(name=f"val{i}:{Path(v).stem}")
                for i, v in enumerate(validate)]
+        row["cut"] = "; ".join(c for c in (cut_text(d) for d in [est, *val]) if c)
         base = _baseline(settings)
         baseline_for_diagnosis = base
         if settings.mode in ("identify", "both"):

@@ -10,8 +10,10 @@ lock-step sim (``require_publishers``, ``ready_topic``) and the output lines::
 
     recorder: BAG <path>
     recorder: COUNTS {"<topic>": <messages>, ...}
+    recorder: WRITE_FAILED <ENOSPC|EFBIG|...>: ...   (once, when the disk stops the bag)
 
-are described in docs/graph.md ("hasel_recorder").
+are described in docs/graph.md ("hasel_recorder"). What a kill or a full disk loses
+(at most the last ``chunk_period_s`` of messages) is in bag_writer's docstring.
 
 Run::
 
@@ -35,28 +37,8 @@ from hasel_ros.params import declare_table
 from hasel_ros.spin import run
 
 from ..bag_writer import BagWriter
+from .recorder_params import PARAMETERS
 from ..sequence_gaps import SequenceGaps
-
-PARAMETERS = {
-    "topics": (list, "topics to record: '/name' (known graph topic) or '/name=pkg/msg/Type'; "
-               "empty = every graph topic", None, True),
-    "output_dir": ("out/bags", "folder in which the bag folder is created", None, True),
-    "bag_name": ("", "bag folder name; empty = hasel_<YYYYmmdd_HHMMSS>", None, True),
-    "queue_depth": (1000, "DDS history depth per subscription (keep-last)", (1, 100000), True),
-    "report_period_s": (5.0, "log the message counts this often (wall), s; 0 = never",
-                        (0.0, 3600.0), True),
-    "require_publishers": (list, "recorded topics that must each have >= 1 matched publisher "
-                           "before ready_topic says true (the lock-step sim waits for it); "
-                           "empty = ready at once", None, True),
-    "ready_topic": (names.RECORDER_READY, "std_msgs/Bool, transient local: false until every "
-                    "require_publishers subscription is matched, then true", None, True),
-    "take_period_s": (0.01, "real time: take every waiting message each this often (wall), s; "
-                      "0 = a callback per message (always so under use_sim_time)",
-                      (0.0, 0.5), True),
-    "match_check_period_s": (0.05, "how often (wall) the matched publishers are counted until "
-                             "ready, s", (0.001, 10.0), True),
-}
-
 
 def _import_type(msgtype: str):
     pkg, kind, name = msgtype.split("/")
@@ -75,7 +57,8 @@ class RecorderNode(Node):
                   names.resolve_topics(self.p["topics"] or names.DEFAULT_RECORDED).items()}
         name = self.p["bag_name"] or time.strftime("hasel_%Y%m%d_%H%M%S")
         self.bag_path = os.path.abspath(os.path.join(self.p["output_dir"], name))
-        self.writer = BagWriter(self.bag_path, topics)
+        self.writer = BagWriter(self.bag_path, topics, chunk_period_s=self.p["chunk_period_s"],
+                                fsync=self.p["fsync"], on_error=self._write_failed)
         required = [self.resolve_topic_name(str(t).strip())
                     for t in self.p["require_publishers"] if str(t).strip()]
         unknown = sorted(set(required) - set(topics))
@@ -165,11 +148,17 @@ class RecorderNode(Node):
             self.writer.put_many(batch)
         return len(batch)
 
+    def _write_failed(self, failure: str) -> None:
+        """The writer thread stopped on the disk: say it once; the node goes on (and drops)."""
+        self.get_logger().error(f"bag {self.bag_path}: {failure}")
+        print(f"recorder: WRITE_FAILED {failure}", flush=True)
+
     def _report(self) -> None:
         total = sum(self.writer.stats.received.values())
         waiting = "" if self.ready else f"; waiting for publishers on {self.unmatched()}"
+        failed = f"; NOT WRITING ({self.writer.failure})" if self.writer.failure else ""
         self.get_logger().info(f"{total} messages received, writer queue max "
-                               f"{self.writer.stats.max_queue}{waiting}")
+                               f"{self.writer.stats.max_queue}{waiting}{failed}")
 
     def destroy_node(self):
         if self._reader is not None:
@@ -188,7 +177,11 @@ class RecorderNode(Node):
         if self.batched:
             print(f"recorder: LOST {json.dumps(self.gaps.report())}", flush=True)
         print(f"recorder: DROPPED {self.writer.dropped}", flush=True)
-        print(f"recorder: closed bag {self.bag_path}", flush=True)
+        if self.writer.failure:
+            print(f"recorder: bag CUT {self.bag_path} ({self.writer.failure}; no metadata.yaml: "
+                  "readers take it up to its last complete chunk)", flush=True)
+        else:
+            print(f"recorder: closed bag {self.bag_path}", flush=True)
 
 
 def main(args=None) -> int:
