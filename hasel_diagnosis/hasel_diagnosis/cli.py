@@ -43,6 +43,8 @@ def _load(path, a) -> Record:
         if not ds.is_uniform:
             ds = ds.resample()
         ds.check_units()
+        for note in ds.meta.get("assumed", []):      # a cut bag/CSV: what was cut (docs/identification.md)
+            print(f"hasel-diagnose: {ds.name}: {note}", file=sys.stderr)
     except (IdentificationError, ValueError) as exc:
         raise DataError(f"{path}: {exc}") from exc
     return Record(ds.t_s, ds.voltage_v, ds.tip_m, name=ds.name or str(path))
