@@ -210,6 +210,9 @@ class ChunkedMcapStorage(McapWriter):
             pass
 
 
+_FLUSH = ("flush",)        # queue marker of BagWriter.flush
+
+
 class _Writer(Writer):
     STORAGE_PLUGINS = {StoragePlugin.MCAP: ChunkedMcapStorage}
 
@@ -302,6 +305,11 @@ class BagWriter:
             received[topic] += 1
         self._q.put(list(items))
 
+    def flush(self) -> None:
+        """Ask the writer thread to write the open chunk now (in queue order; returns at once)."""
+        if not self._closed:
+            self._q.put(_FLUSH)
+
     def _fail(self, exc: OSError) -> None:
         name = errno.errorcode.get(exc.errno or 0, "OSError")
         what = {"ENOSPC": "the disk is full", "EFBIG": "the file size limit is reached",
@@ -358,6 +366,9 @@ class BagWriter:
                 item = ()
             if item is None:
                 return
+            if item is _FLUSH:
+                self._flush()
+                continue
             for topic, ts, data in (item if isinstance(item, list) else (item,) if item else ()):
                 if not self.failure:
                     self._write(topic, ts, data)
