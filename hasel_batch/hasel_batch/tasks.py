@@ -187,9 +187,8 @@ def run_record(path, validate=(), settings: Settings | None = None, inner_worker
     """
     from hasel_diagnosis.data import DataError as DiagDataError
     from hasel_identification import FitError, FitSpec, IdentificationError, identify
-    from hasel_model import HaselModelError
-
     from hasel_identification.io import cut_text
+    from hasel_model import HaselModelError
 
     settings = Settings() if settings is None else settings
     row = {"status": "ok", "error_kind": "", "error": "", "cut": ""}

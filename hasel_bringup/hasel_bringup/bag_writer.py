@@ -47,9 +47,19 @@ from io import BytesIO
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.storage_mcap import (Channel, McapWriter, PendingChunk, Schema, write_channel,
-                                          write_record, write_schema, write_string, write_uint16,
-                                          write_uint32, write_uint64)
+from rosbags.rosbag2.storage_mcap import (
+    Channel,
+    McapWriter,
+    PendingChunk,
+    Schema,
+    write_channel,
+    write_record,
+    write_schema,
+    write_string,
+    write_uint16,
+    write_uint32,
+    write_uint64,
+)
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 __all__ = ["BagWriter", "BagWriterError", "ChunkedMcapStorage", "find_msg_file", "make_typestore",

@@ -37,8 +37,9 @@ from hasel_ros.params import declare_table
 from hasel_ros.spin import run
 
 from ..bag_writer import BagWriter
-from .recorder_params import PARAMETERS
 from ..sequence_gaps import SequenceGaps
+from .recorder_params import PARAMETERS
+
 
 def _import_type(msgtype: str):
     pkg, kind, name = msgtype.split("/")

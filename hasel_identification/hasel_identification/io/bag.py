@@ -177,7 +177,7 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
         store, note = decoder(p, topic, msgtype, definition, recorded)
         if note:
             assumed.append(note)
-        for k, (log_ns, raw) in enumerate(msgs):
+        for i_msg, (log_ns, raw) in enumerate(msgs):
             try:
                 msg = store.deserialize_cdr(raw, msgtype)
                 ts = _stamp_ns(msg) if time_source == "header" else int(log_ns)
@@ -190,7 +190,7 @@ def read_bag(path, measurement_topic: str = MEASUREMENT_TOPIC, command_topic: st
                     cmds.append((ts, float(msg.voltage_v)))
             except Exception as exc:
                 raise CorruptDataError(
-                    f"bag {str(p)!r}: message {k + 1} of {len(msgs)} on {topic!r} (log time "
+                    f"bag {str(p)!r}: message {i_msg + 1} of {len(msgs)} on {topic!r} (log time "
                     f"{log_ns * 1e-9:.6f} s) cannot be decoded as {msgtype}: {type(exc).__name__}: "
                     f"{exc}. Allowed: messages serialised with the definition the bag records") from exc
     if not rows:
@@ -266,8 +266,9 @@ def _storage_files(p: Path):
             storage = str(info.get("storage_identifier", "mcap"))
             rel = [str(f) for f in info.get("relative_file_paths", [])]
         except Exception as exc:
-            raise CorruptDataError(f"bag {str(p)!r} cannot be opened: its metadata.yaml cannot be read ({type(exc).__name__}: "
-                                   f"{exc}); allowed: rosbag2's metadata.yaml, or none (a cut bag)") from exc
+            raise CorruptDataError(f"bag {str(p)!r} cannot be opened: its metadata.yaml cannot be read "
+                                   f"({type(exc).__name__}: {exc}); allowed: rosbag2's metadata.yaml, "
+                                   "or none (a cut bag)") from exc
         if info.get("compression_mode") or storage != "mcap":
             return storage, [], info, []
         files = [p / f for f in rel]
@@ -363,7 +364,8 @@ def _read_topics_rosbags(p: Path, wanted):
 
 
 #: The fields the reader takes from each type (a definition without them cannot be used).
-NEEDED_FIELDS = {MEASUREMENT_TYPE: ("header", "tip_m", "tip_valid", "voltage_v", "current_a", "current_valid"),
+NEEDED_FIELDS = {MEASUREMENT_TYPE: ("header", "tip_m", "tip_valid", "voltage_v", "current_a",
+                                   "current_valid"),
                  COMMAND_TYPE: ("header", "voltage_v"),
                  DISTURBANCE_TYPE: ("header", "d_u_nm", "d_a_v")}
 

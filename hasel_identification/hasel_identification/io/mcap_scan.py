@@ -160,7 +160,7 @@ def _decompress(body, where: str) -> tuple[bytes, bool]:
     try:
         raw = decompress(bytes(body[o:o + n]), compression, size, crc)
     except Exception as exc:       # rosbags ReaderError (CRC, size), zstd/lz4 errors
-        raise _Damage(f"{where} is damaged: {exc} (bytes inside it were changed)") from exc
+        raise _Damage(f"{where}: {exc} (bytes inside it were changed)") from exc
     return raw, crc != 0
 
 
