@@ -9,8 +9,8 @@ Jazzy's ``metadata.yaml`` (version 9, ``storage_identifier: mcap``), with the
 message definitions -- the same as ROS's own (checked by
 ``tests/test_graph_recording.py``).
 
-What a kill or a full disk loses (docs/graph.md, "hasel_recorder: what a kill
-loses"): the MCAP storage (:class:`ChunkedMcapStorage`) writes the schemas and
+What a kill or a full disk loses (docs/identification.md, "Cut and damaged
+records"): the MCAP storage (:class:`ChunkedMcapStorage`) writes the schemas and
 channels at once, outside any chunk, and closes the open chunk every
 ``chunk_period_s`` (and at 1 MiB), writes it to the file with its message
 indexes and, with ``fsync``, asks the kernel to put it on the disk. A chunk on

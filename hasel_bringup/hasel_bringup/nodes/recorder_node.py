@@ -13,7 +13,8 @@ lock-step sim (``require_publishers``, ``ready_topic``) and the output lines::
     recorder: WRITE_FAILED <ENOSPC|EFBIG|...>: ...   (once, when the disk stops the bag)
 
 are described in docs/graph.md ("hasel_recorder"). What a kill or a full disk loses
-(at most the last ``chunk_period_s`` of messages) is in bag_writer's docstring.
+(at most the last ``chunk_period_s`` of messages): docs/identification.md ("Cut and
+damaged records").
 
 Run::
 
