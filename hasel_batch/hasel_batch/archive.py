@@ -71,7 +71,7 @@ def is_bag_folder(p: Path) -> bool:
         return False
     if (p / "metadata.yaml").is_file():
         return True
-    files = [f for f in p.iterdir() if not f.name.startswith(".")]
+    files = [f for f in p.iterdir() if not f.name.startswith(".") and f.name != "metadata.yaml.tmp"]
     return bool(files) and all(f.is_file() and f.suffix.lower() == ".mcap"
                                and (f.stem == p.name or f.stem.startswith(p.name + "_")) for f in files)
 
