@@ -149,3 +149,33 @@ print("WRITTEN", counts[MEAS], "DROPPED", w.dropped, "KEPT", w.bytes_kept)
     ds = io.read_bag(bag)
     assert ds.n_samples == written
     np.testing.assert_allclose(ds.tip_m, 1e-6 * np.arange(written))
+
+
+def test_a_flipped_byte_anywhere_gives_an_error_or_the_same_record(tmp_path):
+    """Never a silently different record: any one damaged byte of a recorder bag is refused
+    (a DataError naming the file) or changes nothing that is read (an index, the summary)."""
+    from hasel_identification.errors import DataError
+
+    ds = _dataset(n=600)
+    bag = write_recorder_bag(tmp_path / "orig", ds, chunk_samples=100)
+    mcap = next(bag.glob("*.mcap"))
+    data = mcap.read_bytes()
+    ref = io.read_bag(bag)
+    rng = np.random.default_rng(11)
+    refused = same = 0
+    for at in rng.integers(8, len(data), size=30).tolist():
+        raw = bytearray(data)
+        raw[at] ^= 0x5A
+        mcap.write_bytes(bytes(raw))
+        try:
+            got = io.read_bag(bag)
+        except DataError as exc:
+            assert str(mcap) in str(exc) or str(bag) in str(exc), exc
+            refused += 1
+            continue
+        np.testing.assert_array_equal(got.t_s, ref.t_s, err_msg=f"byte {at}")
+        np.testing.assert_array_equal(got.voltage_v, ref.voltage_v, err_msg=f"byte {at}")
+        np.testing.assert_array_equal(got.tip_m, ref.tip_m, err_msg=f"byte {at}")
+        same += 1
+    mcap.write_bytes(data)
+    assert refused >= 15, (refused, same)        # most bytes are chunk data, all CRC-checked

@@ -231,6 +231,11 @@ def scan_mcap(path, topics=None) -> McapScan:
             except StopIteration as stop:
                 read_end = stop.value if stop.value is not None else size
                 break
+            except _Damage:
+                if not in_summary:
+                    raise
+                ends_with_magic = False       # damage after the data section: every message is read
+                break
             where = f"the record at byte {off}"
             if op == FOOTER:
                 scan.complete = ends_with_magic and off + 9 + len(body) + 8 == size
