@@ -184,6 +184,9 @@ def scan_mcap(path, topics=None) -> McapScan:
     except OSError as exc:
         raise CorruptDataError(f"bag file {str(p)!r} cannot be read: {exc}") from exc
     size = len(buf)
+    if size <= len(MAGIC) and MAGIC.startswith(bytes(buf)):
+        raise CorruptDataError(f"bag file {str(p)!r} was cut off before anything was written "
+                               f"({size} bytes): nothing to read")
     if size < len(MAGIC) or buf[:8] != MAGIC:
         raise CorruptDataError(f"bag file {str(p)!r} is not an MCAP file (it does not start with the "
                                "MCAP magic); allowed: a rosbag2 bag (MCAP or sqlite3), CSV or .mat")
