@@ -279,7 +279,11 @@ def _storage_files(p: Path):
                                    f"({rel}) exists")
         notes = [f"{p.name}: file(s) {missing} listed in metadata.yaml are missing"] if missing else []
         return "mcap", files, info, notes
-    mcaps = sorted(p.glob("*.mcap"))
+    def order(f: Path):                       # ros2 bag splits: <name>_0.mcap, _1, ..., _10
+        stem, _, k = f.stem.rpartition("_")
+        return (stem, int(k)) if k.isdigit() else (f.stem, -1)
+
+    mcaps = sorted(p.glob("*.mcap"), key=order)
     own = [f for f in mcaps if f.stem == p.name or f.stem.startswith(p.name + "_")]
     files = own or mcaps
     if not files:
