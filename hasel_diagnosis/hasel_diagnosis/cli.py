@@ -87,6 +87,16 @@ def _elements(cause, params: dict) -> dict:
     return {cause: {k[len(pre):]: float(v) for k, v in params.items() if k.startswith(pre)}}
 
 
+def _print_notes(datasets) -> None:
+    """What the reader assumed or cut in each record (a cut bag or CSV: what was lost,
+    docs/identification.md "Cut and damaged records"), on stderr."""
+    for ds in datasets:
+        if ds is None:
+            continue
+        for note in ds.meta.get("assumed", []):
+            print(f"hasel-diagnose: {ds.name}: {note}", file=sys.stderr)
+
+
 def _curling(a, ap, model):
     from .diagnose import run
     from .report import write_json, write_report
@@ -102,6 +112,7 @@ def _curling(a, ap, model):
     fraction = check_split(a)
     rec = load_record(a.data, a)
     val = [load_record(v, a) for v in a.validate]
+    _print_notes(r.dataset for r in [rec, *val])
     out = run(rec, model.params if model else None, validation=val, candidates=a.candidates,
               workers=a.workers, dt_fit_s=a.dt_fit, refit_baseline=not a.no_refit, free=free,
               progress=lambda m: print(m, file=sys.stderr),
@@ -139,6 +150,7 @@ def _peano(a, model):
             raise DataError(f"--candidates {bad}: the Peano candidates are "
                             f"{', '.join(PEANO_CANDIDATES)}")
     est, val = load_split(a.data, a.validate, a, split=False)
+    _print_notes([*est, *val])
     fraction = check_split(a)
     if fraction is None and not val:
         fraction = DEFAULT_SPLIT
