@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import math
+import os
 import signal
 import threading
 import time
@@ -107,15 +109,28 @@ def make_plant(kind: str = "auto"):
     raise ValueError(f"unknown plant kind {kind!r}")
 
 
-def _plant_process_main(kind, u_in, out, stop, ready, max_step_s, period_s, duty):
-    """Child process of :class:`ProcessPlant`: advance the plant in real time."""
+def _plant_process_main(kind, u_in, out, stop, ready, max_step_s, period_s, duty,
+                        parent_pid=None):
+    """Child process of :class:`ProcessPlant`: advance the plant in real time.
+
+    It ignores SIGINT: a Ctrl-C reaches the whole process group, and the parent
+    stops the child through ``stop`` (a KeyboardInterrupt here printed a traceback
+    on every Ctrl-C of ``hasel_daq_emulator``). It ends by itself when its parent
+    is gone (a SIGKILL of the emulator must not leave a plant running).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     plant = make_plant(kind)
     out[:] = [float(plant.tip_m), float(plant.voltage_v), float(plant.current_a), 0.0]
     ready.set()
     t_prev = time.monotonic()
     sim_t = 0.0
+    checked = t_prev
     while not stop.is_set():
         now = time.monotonic()
+        if parent_pid is not None and now - checked > 0.2:
+            checked = now
+            if os.getppid() != parent_pid:
+                return
         dt = now - t_prev
         if dt < period_s:
             time.sleep(period_s - dt)
@@ -130,6 +145,19 @@ def _plant_process_main(kind, u_in, out, stop, ready, max_step_s, period_s, duty
             now = time.monotonic()
         t_prev = now
         out[:] = [float(plant.tip_m), float(plant.voltage_v), float(plant.current_a), sim_t]
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored in this process for the block (main thread only; else no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class ProcessPlant:
@@ -164,8 +192,11 @@ class ProcessPlant:
         ready = ctx.Event()
         self._proc = ctx.Process(target=_plant_process_main, name=f"hasel-plant-{kind}",
                                  args=(kind, self._u, self._out, self._stop, ready,
-                                       max_step_s, period_s, duty), daemon=True)
-        self._proc.start()
+                                       max_step_s, period_s, duty, os.getpid()), daemon=True)
+        # the child starts with SIGINT ignored (inherited through exec), so that a
+        # Ctrl-C during its start-up (imports, compilation) cannot interrupt it either
+        with _sigint_ignored():
+            self._proc.start()
         if not ready.wait(60.0):
             self.close()
             raise RuntimeError(f"plant process ({kind}) did not start")
@@ -284,12 +315,20 @@ class DaqEmulator:
         self._stop_event: asyncio.Event | None = None
         self._listening = False
         self._link_down = False
+        self._delay_until_s = 0.0
+        self._delay_s = 0.0
 
     # ------------------------------------------------------------- records
     def writes(self) -> list[DacWrite]:
         """Copy of every DAC write so far, in arrival order."""
         with self._lock:
             return list(self._writes)
+
+    def writes_since(self, index: int) -> list[DacWrite]:
+        """The DAC writes from number ``index`` on (0: all), in arrival order; with
+        :meth:`clear_writes` the numbering restarts."""
+        with self._lock:
+            return self._writes[index:]
 
     def clear_writes(self) -> None:
         with self._lock:
@@ -377,7 +416,11 @@ class DaqEmulator:
             from pymodbus.constants import ExcCodes
             return ExcCodes.GATEWAY_NO_RESPONSE
         try:
-            return self._handle(start_address, address, registers, set_values)
+            result = self._handle(start_address, address, registers, set_values)
+            if self._delay_s > 0.0 and time.monotonic() < self._delay_until_s:
+                # a slow device: the request took effect, its answer comes late
+                await asyncio.sleep(self._delay_s)
+            return result
         except Exception as exc:
             import sys
             import traceback
@@ -500,6 +543,12 @@ class DaqEmulator:
                 self._loop.call_later(duration_s, lambda: asyncio.ensure_future(self._relisten()))
         self._call(_cut)
 
+    def delay(self, duration_s: float, latency_s: float) -> None:
+        """For the next ``duration_s``, answer every request ``latency_s`` late (it
+        still takes effect on arrival): a slow or congested link, not a cut one."""
+        self._delay_s = float(latency_s)
+        self._delay_until_s = time.monotonic() + float(duration_s)
+
     async def _relisten(self) -> None:
         self._link_down = False
         if not self._listening:
@@ -538,6 +587,53 @@ class DaqEmulator:
         self.stop()
 
 
+_written = [0]      # DAC writes appended to the --write-log file so far
+
+
+def _append_writes(emu: DaqEmulator, path: str, start: int) -> int:
+    new = emu.writes_since(start)
+    if new:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write("".join(f"{w.t_s:.6f},{w.dac_v:.9g},{w.voltage_v:.9g},{w.source}\n"
+                             for w in new))
+    return start + len(new)
+
+
+def _stream_writes(emu: DaqEmulator, path: str, stop: threading.Event) -> None:
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("t_s,dac_v,voltage_v,source\n")
+    while not stop.wait(0.02):
+        _written[0] = _append_writes(emu, path, _written[0])
+
+
+def _stdin_commands(emu: DaqEmulator) -> None:
+    import sys
+
+    for line in sys.stdin:
+        words = line.split()
+        try:
+            if words[:1] == ["cut"]:
+                emu.cut(float(words[1]))
+            elif words[:1] == ["delay"]:
+                emu.delay(float(words[1]), float(words[2]))
+            elif words[:1] == ["drop"]:
+                emu.drop_connections()
+            elif words:
+                raise ValueError("unknown command")
+            print(f"hasel_daq_emulator: {line.strip()}: done", flush=True)
+        except (IndexError, ValueError) as exc:
+            print(f"hasel_daq_emulator: {line.strip()!r}: {exc}; commands: 'cut SECONDS', "
+                  "'delay SECONDS LATENCY_S', 'drop'", flush=True)
+
+
+class _Interrupted(Exception):
+    """SIGINT/SIGTERM arrived while the emulator was starting."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
 def main(argv=None) -> int:
     """``hasel_daq_emulator``: serve the emulated DAQ until SIGINT/SIGTERM."""
     p = argparse.ArgumentParser(prog="hasel_daq_emulator", description=__doc__.split("\n")[0])
@@ -548,16 +644,53 @@ def main(argv=None) -> int:
     p.add_argument("--link-watchdog-s", type=float, default=None,
                    help="emulate a device watchdog that zeroes the DAC after this silence")
     p.add_argument("--record", default=None, help="write every DAC write to this CSV at exit")
+    p.add_argument("--write-log", default=None,
+                   help="append every DAC write to this CSV as it arrives (t_s is "
+                        "time.monotonic(), flushed every 20 ms): a live record for tools")
+    p.add_argument("--stdin-commands", action="store_true",
+                   help="read link faults from stdin, one a line: 'cut SECONDS', "
+                        "'delay SECONDS LATENCY_S', 'drop' (for fault-injection runs)")
     args = p.parse_args(argv)
     cfg = DaqConfig.from_yaml(args.config)
-    emu = DaqEmulator(cfg, args.plant, host=args.host, port=args.port,
-                      link_watchdog_s=args.link_watchdog_s).start()
-    print(f"hasel_daq_emulator listening on {args.host}:{emu.port}", flush=True)
+    # SIGINT/SIGTERM end the emulator with exit code 0 and no traceback, also while it
+    # starts (the model plant's process takes seconds): during the start the handler
+    # unwinds it, afterwards it only wakes the wait below
     stop = threading.Event()
+    starting = [True]
+
+    def on_signal(signum, _frame):
+        stop.set()
+        if starting[0]:
+            raise _Interrupted(signum)
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
+    emu = None
+    try:
+        emu = DaqEmulator(cfg, args.plant, host=args.host, port=args.port,
+                          link_watchdog_s=args.link_watchdog_s)
+        emu.start()
+        starting[0] = False
+    except _Interrupted as exc:
+        print(f"hasel_daq_emulator: {signal.Signals(exc.signum).name} while starting; stopped",
+              flush=True)
+        if emu is not None:
+            emu.stop()
+        return 0
+    print(f"hasel_daq_emulator listening on {args.host}:{emu.port}", flush=True)
+    streamer = None
+    if args.write_log:
+        streamer = threading.Thread(target=_stream_writes, args=(emu, args.write_log, stop),
+                                    daemon=True)
+        streamer.start()
+    if args.stdin_commands:
+        threading.Thread(target=_stdin_commands, args=(emu,), daemon=True).start()
     stop.wait()
     emu.stop()
+    if streamer is not None:
+        streamer.join(2.0)
+        _append_writes(emu, args.write_log, _written[0])
+    print("hasel_daq_emulator: stopped", flush=True)
     if args.record:
         with open(args.record, "w", encoding="utf-8") as fh:
             fh.write("t_s,dac_v,voltage_v,source\n")

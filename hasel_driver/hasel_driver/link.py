@@ -52,9 +52,16 @@ class ExitOutcome:
                     "acknowledged was 0 V)")
         tried = (f", then {self.unacknowledged_v:g} V was sent unacknowledged"
                  if self.unacknowledged_v else "")
-        return (f"exit ({reason}): 0 V NOT confirmed -- last value the DAQ acknowledged: "
-                f"{self.last_acknowledged_v} V{tried}; only its own watchdog can zero it now -- "
-                "check the amplifier")
+        if self.last_acknowledged_v is None:
+            # no write ever succeeded (no DAQ listening since the start): the DAC holds
+            # whatever it held before this driver started (its power-on value, or what a
+            # previous process left on it)
+            acked = ("the DAQ never acknowledged a write of this driver (no link since the "
+                     "start), so the DAC holds what it held before")
+        else:
+            acked = f"last value the DAQ acknowledged: {self.last_acknowledged_v} V"
+        return (f"exit ({reason}): 0 V NOT confirmed -- {acked}{tried}; only its own watchdog "
+                "can zero it now -- check the amplifier")
 
 
 def drive_zero_and_close(backend: Backend, link_up: bool, last_written_v: float | None,

@@ -63,6 +63,8 @@ def test_link_gone_at_exit_is_reported_honestly(last, confirmed):
     assert ("NOT confirmed" in msg) is (not confirmed)
     if confirmed:
         assert "last value it acknowledged was 0 V" in msg
+    elif last is None:     # no DAQ ever answered: say so, never "acknowledged: None V"
+        assert "None" not in msg and "never acknowledged" in msg
     else:
         assert f"{last} V" in msg
     assert dac.closed == 1
