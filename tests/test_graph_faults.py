@@ -8,8 +8,9 @@ Sim graph (lock-step sim time, as tests/test_graph_safety.py; bounds in sim time
   the hold comes back with no reset and no arm (recovery by design: the controller's
   own supervision never stopped);
 * controller killed: the output reaches 0 V within the watchdog's promise (timeout +
-  ramp) and latches a watchdog fault; the controller started again (with its setpoint)
-  does NOT bring the voltage back: only reset + arm by the operator does;
+  ramp) and latches a watchdog fault; the controller started again does NOT bring
+  the voltage back (it reports the output down, 0 V stays): only reset + arm by the
+  operator clears it;
 * sim killed: the estimator and the controller stay up.
 
 Emulator rig (hasel_daq_emulator with its device watchdog, hasel_driver):
@@ -147,17 +148,20 @@ def test_kill_each_sim_graph_node(tmp_path, ros_env, ros_domain):
                           if last_cmd <= _t(m.header.stamp) <= t_zero] + [abs(v_before)])
             assert t_zero - last_cmd <= WATCHDOG_S + v_trip / SLEW_V_PER_S + 3 * PERIOD_S
             assert "watchdog" in status[-1].fault_reason + dump_logs(runner)
-            restart("controller")
-            setpoint()
             n_ctl = len(ctl)
+            restart("controller")
             spin_until(lambda: len(ctl) > n_ctl and ctl[-1].mode == "output_down",
                        "the restarted controller reports the output down", alive=("sim",))
             t_back = sim_now()
             spin_until(lambda: sim_now() > t_back + 0.3, "0.3 s of sim time", alive=("sim",))
             assert all(m.voltage_v == 0.0 for m in truth if _t(m.header.stamp) >= t_back)
+            assert status[-1].fault, "the watchdog's fault stays latched"
             for srv in ("/hasel/output/reset", "/hasel/output/arm"):
                 assert call_service(node, ex, Trigger, srv, Trigger.Request()).success
-            spin_until(holding, "the hold back after reset + arm", alive=("sim", "controller"))
+            # the operator's reset + arm clears it: the controller leaves output_down
+            # (idle: a new controller has no setpoint until the operator sends one)
+            spin_until(lambda: ctl[-1].mode != "output_down" and status[-1].armed,
+                       "the output up after reset + arm", alive=("sim", "controller"))
 
             # --- sim: the others stay up
             kill("sim")
