@@ -177,8 +177,8 @@ def read_cut_bag(path: Path) -> dict:
     """Every message readable from a bag folder's .mcap, also one cut by a kill or a full
     disk (read record by record up to the first damaged one). ``{"topics": {topic:
     [(log_time_ns, data)]}, "complete": bool, "error": str}``."""
-    from mcap.stream_reader import StreamReader
     from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
 
     out: dict = {"topics": {}, "complete": True, "error": ""}
     files = sorted(Path(path).glob("*.mcap"))
@@ -255,6 +255,7 @@ class Rig:
         self.incarnations: dict[str, int] = {}
         self.bags: list[Path] = []
         self.deaths: list[str] = []
+        self.bag_started: dict[str, float] = {}
         self.write_logs: list[Path] = []
         self.port = _free_port()
         self.cfg = {pkg: str(ROOT / pkg / "config" / f) for pkg, f in (
@@ -279,6 +280,7 @@ class Rig:
         if name == "recorder":
             bag = self.log_dir / "bags" / f"bag_{len(self.bags)}"
             self.bags.append(bag)
+            self.bag_started[str(bag)] = time.time()
             return [self._exe("hasel_recorder"), "--ros-args", "-p",
                     f"output_dir:={bag.parent}", "-p", f"bag_name:={bag.name}"]
         if name == "sim":
@@ -520,8 +522,7 @@ def _said(text: str) -> str:
 def bad_inputs(rig: Rig, seconds: float, target: str) -> str:
     """Publish bad values on one topic the graph subscribes to (``target``), or bad
     requests to its services (``"services"``), as fast as possible for ``seconds``."""
-    from hasel_interfaces.msg import (Disturbance, OutputStatus, RigMeasurement, StateEstimate,
-                                      VoltageCommand)
+    from hasel_interfaces.msg import Disturbance, OutputStatus, RigMeasurement, StateEstimate, VoltageCommand
 
     n = rig.names
     node = rig.node
@@ -614,9 +615,7 @@ def analyse(rig: Rig, records: list) -> dict:
                 f = read_state_estimate(data)
                 volts.append((f.stamp[0] + f.stamp[1] * 1e-9, f.voltage_v))
     meas_t.sort()
-    mono_minus_wall = 0.0
     if rig.kind == "emulator":
-        mono_minus_wall = time.monotonic() - time.time()
         for log in rig.write_logs:
             if log.exists():
                 with open(log) as fh:
@@ -650,7 +649,7 @@ def analyse(rig: Rig, records: list) -> dict:
         w1 = r.t0_wall + (r.t_clear_mono - r.t0_mono) + 1.0
         j = bisect.bisect_left(meas_t, w0)
         seg = [w0] + meas_t[j:bisect.bisect_right(meas_t, w1)] + [w1]
-        r.meas_gap_s = max(b - a for a, b in zip(seg, seg[1:]))
+        r.meas_gap_s = max(b - a for a, b in zip(seg, seg[1:], strict=False))
         if r.bag:
             b = bags.get(r.bag) or read_cut_bag(Path(r.bag))
             r.reader = ("complete" if b["complete"] else f"cut ({b['error'][:60]})") + \
@@ -665,10 +664,9 @@ def analyse(rig: Rig, records: list) -> dict:
                 in_bag = {round(_stamp_s(d), 6) for _, d in ctl}
                 seen = [s for s, recv in rig.ctl_stamps if first + 0.5 <= recv <= last - 0.5]
                 r.lost_before_tail = sum(1 for s in seen if round(s, 6) not in in_bag)
-            else:
-                r.tail_lost_s = r.t0_wall - (r.t0_wall - 0.0)
+            else:   # nothing readable: the whole bag's life is lost
+                r.tail_lost_s = r.t0_wall - rig.bag_started.get(r.bag, r.t0_wall)
                 r.reader += "; no message readable"
-    del mono_minus_wall
     return {"out_of_limit_writes": out_of_limit, "writes_checked": len(volts)}
 
 
@@ -682,9 +680,9 @@ def _fmt(values, unit_scale=1.0, digits=0) -> str:
 
 
 def table(rig_kind: str, records: list, promise: dict) -> list:
-    lines = [f"| rig | fault | n | to 0 V, ms (median / max) | promise, ms | hold back after the "
-             f"fault's end, s (median / max) | by hand | measurement gap, s (max) | bag tail "
-             f"lost, s (max) | messages lost before the tail (max) | notes |",
+    lines = ["| rig | fault | n | to 0 V, ms (median / max) | promise, ms | hold back after the "
+             "fault's end, s (median / max) | by hand | measurement gap, s (max) | bag tail "
+             "lost, s (max) | messages lost before the tail (max) | notes |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for fault in dict.fromkeys(r.fault for r in records):
         rs = [r for r in records if r.fault == fault]
