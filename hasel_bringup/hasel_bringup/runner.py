@@ -16,9 +16,14 @@ built from the description). The runner
 * on Ctrl-C / SIGTERM stops every child with SIGINT (in reverse start order,
   ``stop_last`` nodes -- the recorder -- after the others), waits, escalates
   to SIGTERM and SIGKILL only after ``stop_timeout_s``;
-* restarts nothing: a child that exits by itself ends the whole graph. That is
-  a normal end (exit code 0) only for a node with ``ends_graph: true`` that
-  exited with 0; otherwise the runner reports which node died and exits 1;
+* restarts only a node with ``respawn: true`` (launch_ros's ``respawn`` and
+  ``respawn_delay``): it is started again ``respawn_delay_s`` after it exited,
+  and the graph goes on. Any other child that exits by itself ends the whole
+  graph. That is a normal end (exit code 0) only for a node with ``ends_graph:
+  true`` that exited with 0; otherwise the runner reports which node died and
+  exits 1. Which nodes may be respawned safely is in docs/driver.md ("Faults and
+  the graph's reaction"): a respawned controller finds a latched output and
+  cannot re-energise it, a respawned driver starts disarmed;
 * prints where the bag is (the recorder's ``recorder: BAG <path>`` line).
 
 Description format (see ``hasel_bringup/config/sim_graph.yaml``)::
@@ -41,6 +46,8 @@ Description format (see ``hasel_bringup/config/sim_graph.yaml``)::
                                    # and `nice` says so in its log)
         cpus: "0"                  # CPU affinity (taskset list, e.g. "0" or "0-1"); ignored
                                    # where taskset is missing or a CPU does not exist
+        respawn: false             # start it again when it exits (not with ends_graph)
+        respawn_delay_s: 0.0       # ... this long after it exited, s
         rt_priority: 0             # 1..98: run under SCHED_FIFO at this priority (chrt -f),
                                    # for the real-time latency chain; 0 = normal scheduling.
                                    # Without the privilege (CAP_SYS_NICE or an rtprio
@@ -70,7 +77,7 @@ __all__ = ["GraphDescription", "GraphError", "GraphRunner", "NodeSpec", "main",
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _NODE_KEYS = {"name", "exe", "params_file", "params", "args", "clock_source", "ready",
               "ready_timeout_s", "ends_graph", "stop_last", "env", "nice", "cpus",
-              "rt_priority"}
+              "rt_priority", "respawn", "respawn_delay_s"}
 _GRAPH_KEYS = {"name", "env", "use_sim_time", "nodes", "stop_timeout_s", "description"}
 
 
@@ -168,6 +175,8 @@ class NodeSpec:
     nice: int = 0
     cpus: str = ""
     rt_priority: int = 0
+    respawn: bool = False
+    respawn_delay_s: float = 0.0
 
     def argv(self, base_dir: Path, use_sim_time: bool, priorities: bool = True) -> list:
         found = find_executable(self.exe)
@@ -242,7 +251,17 @@ class GraphDescription:
             if bad:
                 raise GraphError(f"node {nd['name']!r}: unknown keys {sorted(bad)}; allowed: "
                                  f"{sorted(_NODE_KEYS)}")
-            nodes.append(NodeSpec(**{k: v for k, v in nd.items()}))
+            spec = NodeSpec(**{k: v for k, v in nd.items()})
+            if not isinstance(spec.respawn, bool):
+                raise GraphError(f"node {spec.name!r}: respawn must be true or false, got "
+                                 f"{spec.respawn!r}")
+            if isinstance(spec.respawn_delay_s, bool) or not isinstance(
+                    spec.respawn_delay_s, (int, float)) or not 0 <= spec.respawn_delay_s < 3600:
+                raise GraphError(f"node {spec.name!r}: respawn_delay_s must be a number of "
+                                 f"seconds in [0, 3600), got {spec.respawn_delay_s!r}")
+            if spec.respawn and spec.ends_graph:
+                raise GraphError(f"node {spec.name!r}: respawn and ends_graph exclude each other")
+            nodes.append(spec)
         names = [n.name for n in nodes]
         if len(set(names)) != len(names):
             raise GraphError(f"node names must be unique, got {names}")
@@ -262,10 +281,12 @@ class GraphDescription:
 
 
 class _Child:
-    def __init__(self, spec: NodeSpec, argv: list, env: dict, log_dir: Path, echo):
+    def __init__(self, spec: NodeSpec, argv: list, env: dict, log_dir: Path, echo,
+                 append: bool = False):
         self.spec = spec
+        self.argv, self.env = argv, env
         self.log_path = log_dir / f"{spec.name}.log"
-        self._log = open(self.log_path, "w", buffering=1)
+        self._log = open(self.log_path, "a" if append else "w", buffering=1)
         self.lines: list = []
         self._echo = echo
         self.popen = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL,
@@ -329,6 +350,9 @@ class GraphRunner:
         self.base_env = dict(os.environ if env is None else env)
         self.children: list = []
         self.failure: str | None = None
+        #: respawns so far, by node name
+        self.respawns: dict = {}
+        self._respawn_at: dict = {}
 
     # ------------------------------------------------------------ start
     def start(self, only=None) -> None:
@@ -390,13 +414,31 @@ class GraphRunner:
     def poll(self) -> str | None:
         """None while every child runs; else why the graph must end ("ok: ..." for a
         normal end by an ``ends_graph`` node)."""
-        for c in self.children:
+        for i, c in enumerate(self.children):
             rc = c.popen.poll()
             if rc is not None:
+                if c.spec.respawn:
+                    self._respawn(i, c, rc)
+                    continue
                 if c.spec.ends_graph and rc == 0:
                     return f"ok: {c.spec.name} finished"
                 return f"node {c.spec.name!r} exited with code {rc} (log: {c.log_path})"
         return None
+
+    def _respawn(self, i: int, c: _Child, rc: int) -> None:
+        """A ``respawn`` child exited: schedule it, and start it again once due."""
+        name = c.spec.name
+        now = time.monotonic()
+        if name not in self._respawn_at:
+            self._respawn_at[name] = now + float(c.spec.respawn_delay_s)
+            self._say(f"{name} exited with code {rc}: respawn in {c.spec.respawn_delay_s:g} s")
+        if now < self._respawn_at[name]:
+            return
+        del self._respawn_at[name]
+        c.join_output()
+        self.respawns[name] = self.respawns.get(name, 0) + 1
+        self._say(f"respawn {name} (#{self.respawns[name]}): {' '.join(c.argv)}")
+        self.children[i] = _Child(c.spec, c.argv, c.env, self.log_dir, self.echo, append=True)
 
     def wait(self, stop_event: threading.Event | None = None, timeout_s: float | None = None) -> str:
         """Block until a child exits, ``stop_event`` is set or ``timeout_s`` passes."""
