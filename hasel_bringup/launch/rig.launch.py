@@ -44,9 +44,11 @@ def generate_launch_description():
                          {"daq_host": LaunchConfiguration("daq_host"),
                           "daq_port": ParameterValue(LaunchConfiguration("daq_port"), value_type=int)}]),
         Node(package="hasel_estimation", executable="hasel_estimator", name="hasel_estimator",
+             respawn=True, respawn_delay=1.0,  # safe: docs/driver.md, "Faults"
              namespace=ns, output="screen",
              parameters=[config("hasel_estimation", "estimator.yaml"), sim_time]),
         Node(package="hasel_control", executable="hasel_controller", name="hasel_controller",
+             respawn=True, respawn_delay=1.0,  # safe: docs/driver.md, "Faults"
              namespace=ns, output="screen",
              parameters=[config("hasel_control", "controller.yaml"), sim_time]),
     ])

@@ -44,13 +44,16 @@ def generate_launch_description():
         Node(package="hasel_sim", executable="hasel_sim", name="hasel_sim", namespace=ns,
              output="screen", parameters=[config("hasel_sim", "sim.yaml"), sim_time]),
         Node(package="hasel_sim", executable="truth_estimator", name="truth_estimator",
+             respawn=True, respawn_delay=1.0,  # safe: docs/driver.md, "Faults"
              namespace=ns, output="screen", parameters=[sim_time],
              condition=IfCondition(EqualsSubstitution(estimator, "truth"))),
         Node(package="hasel_estimation", executable="hasel_estimator", name="hasel_estimator",
+             respawn=True, respawn_delay=1.0,  # safe: docs/driver.md, "Faults"
              namespace=ns, output="screen",
              parameters=[config("hasel_estimation", "estimator.yaml"), sim_time],
              condition=IfCondition(EqualsSubstitution(estimator, "ekf"))),
         Node(package="hasel_control", executable="hasel_controller", name="hasel_controller",
+             respawn=True, respawn_delay=1.0,  # safe: docs/driver.md, "Faults"
              namespace=ns, output="screen",
              parameters=[config("hasel_control", "controller.yaml"), sim_time]),
     ])

@@ -17,16 +17,16 @@
     <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
   <node pkg="hasel_sim" exec="truth_estimator" name="truth_estimator" namespace="$(var namespace)"
-        output="screen" if="$(eval '\'$(var estimator)\' == \'truth\'')">
+        output="screen" respawn="true" respawn_delay="1.0" if="$(eval '\'$(var estimator)\' == \'truth\'')">
     <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
   <node pkg="hasel_estimation" exec="hasel_estimator" name="hasel_estimator" namespace="$(var namespace)"
-        output="screen" if="$(eval '\'$(var estimator)\' == \'ekf\'')">
+        output="screen" respawn="true" respawn_delay="1.0" if="$(eval '\'$(var estimator)\' == \'ekf\'')">
     <param from="$(find-pkg-share hasel_estimation)/config/estimator.yaml"/>
     <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
   <node pkg="hasel_control" exec="hasel_controller" name="hasel_controller" namespace="$(var namespace)"
-        output="screen">
+        output="screen" respawn="true" respawn_delay="1.0">
     <param from="$(find-pkg-share hasel_control)/config/controller.yaml"/>
     <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
