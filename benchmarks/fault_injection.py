@@ -343,6 +343,7 @@ class Rig:
         self.out = None
         self.ctl_stamps: list[tuple[float, float]] = []   # (stamp s, received wall s)
         self.modes: list[tuple[float, str, str]] = []      # controller mode changes
+        self.out_volts: list[tuple[float, float]] = []      # (stamp, output volts)
         self.node.create_subscription(ControllerStatus, names.absolute(names.CONTROLLER_STATUS),
                                       self._on_ctl, QoSProfile(depth=200))
         self.node.create_subscription(OutputStatus, names.absolute(names.OUTPUT_STATUS),
@@ -361,6 +362,9 @@ class Rig:
 
     def _on_out(self, m) -> None:
         self.out = m
+        # the output stage's voltage, ~20 Hz: fills the bag's gaps (a dead recorder)
+        self.out_volts.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                               m.output_voltage_v))
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -621,6 +625,8 @@ def analyse(rig: Rig, records: list) -> dict:
                 with open(log) as fh:
                     for row in csv.DictReader(fh):
                         volts.append((float(row["t_s"]), float(row["voltage_v"])))
+    if rig.kind == "sim":       # where the bag has no ground truth (the recorder was down)
+        volts += rig.out_volts
     volts.sort()
     out_of_limit = sum(1 for _, v in volts if not math.isfinite(v) or abs(v) > VOLTAGE_LIMIT_V + 1e-6)
     import bisect
@@ -663,7 +669,11 @@ def analyse(rig: Rig, records: list) -> dict:
                 r.tail_lost_s = max(0.0, t_cut - last)
                 in_bag = {round(_stamp_s(d), 6) for _, d in ctl}
                 seen = [s for s, recv in rig.ctl_stamps if first + 0.5 <= recv <= last - 0.5]
-                r.lost_before_tail = sum(1 for s in seen if round(s, 6) not in in_bag)
+                missing = [s for s in seen if round(s, 6) not in in_bag]
+                r.lost_before_tail = len(missing)
+                if missing:
+                    r.reader += (f"; lost statuses stamped {missing[0] - r.t0_wall:+.1f} .. "
+                                 f"{missing[-1] - r.t0_wall:+.1f} s from the fault")
             else:   # nothing readable: the whole bag's life is lost
                 r.tail_lost_s = r.t0_wall - rig.bag_started.get(r.bag, r.t0_wall)
                 r.reader += "; no message readable"
