@@ -86,7 +86,10 @@ class DriverNode(OutputStageNode):
                 self.guard.fault(f"backend: {err}")
             return
         self.get_logger().info(f"DAQ link up: {self.backend.describe()}")
-        self.link.write(self.guard.update(now))  # re-assert the guard's output (0 V after a fault)
+        try:    # re-assert the guard's output (0 V after a fault)
+            self.link.write(self.guard.update(now))
+        except BackendError as exc:   # connected, but the DAQ does not answer (in time)
+            self._link_lost(exc, now)
 
     def _link_lost(self, exc: BackendError, now: float) -> None:
         self.guard.fault(f"backend: {exc}")
