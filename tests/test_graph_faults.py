@@ -17,7 +17,8 @@ Emulator rig (hasel_daq_emulator with its device watchdog, hasel_driver):
 
 * driver killed: the DAQ's own watchdog writes 0 V; a new driver starts disarmed;
 * emulator killed: the driver stays up, faults, reconnects to the new emulator,
-  writes 0 V and stays at 0 V until reset + arm.
+  writes 0 V and stays at 0 V until reset + arm;
+* the DAQ's answers late (beyond the request timeout): the driver stays up.
 
 No DAC write and no applied voltage leaves the limits anywhere.
 """
@@ -193,8 +194,8 @@ def _emulator(tmp_path, port, n):
     out = open(tmp_path / f"emulator_{n}.log", "wb")
     p = subprocess.Popen([str(BIN / "hasel_daq_emulator"), "--port", str(port), "--plant",
                           "first-order", "--link-watchdog-s", str(DEVICE_WATCHDOG_S),
-                          "--write-log", str(log)], stdout=out, stderr=subprocess.STDOUT,
-                         start_new_session=True)
+                          "--write-log", str(log), "--stdin-commands"], stdout=out,
+                         stderr=subprocess.STDOUT, stdin=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 30
     while b"listening" not in (tmp_path / f"emulator_{n}.log").read_bytes():
         assert p.poll() is None and time.monotonic() < deadline, "emulator did not start"
@@ -297,6 +298,13 @@ def test_kill_driver_and_emulator(tmp_path, ros_domain, launch):
             assert all(v == 0.0 for _, v, _ in _writes(log1)), "0 V until reset + arm"
             assert st[-1].fault and not st[-1].armed
             assert not trigger(names.absolute(names.OUTPUT_ARM)).success   # fault latched
+
+            # --- the DAQ answers 1.3 s late for 2 s (the driver's timeout here: 1 s): the
+            # driver loses the link, reconnects into the same late answers, and stays up
+            emu.stdin.write(b"delay 2.0 1.3\n")
+            emu.stdin.flush()
+            stream(0.0, 2.5)
+            assert driver.poll() is None, driver.output()
             node.destroy_node()
     finally:
         driver.stop()
