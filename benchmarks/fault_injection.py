@@ -256,6 +256,7 @@ class Rig:
         self.bags: list[Path] = []
         self.deaths: list[str] = []
         self.bag_started: dict[str, float] = {}
+        self.started_wall: list[float] = []    # every process start (wall time)
         self.write_logs: list[Path] = []
         self.port = _free_port()
         self.cfg = {pkg: str(ROOT / pkg / "config" / f) for pkg, f in (
@@ -304,6 +305,7 @@ class Rig:
         n = self.incarnations.get(name, -1) + 1
         self.incarnations[name] = n
         argv = self.argv(name)
+        self.started_wall.append(time.time())
         p = Proc(name, argv, self.env, self.log_dir, stdin_pipe=(name == "emulator"),
                  fsize_bytes=fsize_bytes, incarnation=n)
         self.procs[name] = p
@@ -340,6 +342,7 @@ class Rig:
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(self.node)
         self.ctl = None
+        self.ctl_recv = 0.0
         self.out = None
         self.ctl_stamps: list[tuple[float, float]] = []   # (stamp s, received wall s)
         self.modes: list[tuple[float, str, str]] = []      # controller mode changes
@@ -355,6 +358,7 @@ class Rig:
         self.SetTipPosition, self.Trigger = SetTipPosition, Trigger
 
     def _on_ctl(self, m) -> None:
+        self.ctl_recv = time.monotonic()
         if self.ctl is None or m.mode != self.ctl.mode:
             self.modes.append((time.monotonic(), m.mode, m.reason))
         self.ctl = m
@@ -395,8 +399,10 @@ class Rig:
 
     # ------------------------------------------------------------ the operator
     def holding(self) -> bool:
+        """Running within 1 mm of the setpoint, by a status of the last 0.3 s (a dead
+        controller's last status does not count)."""
         c = self.ctl
-        return (c is not None and c.mode == "running"
+        return (c is not None and time.monotonic() - self.ctl_recv < 0.3 and c.mode == "running"
                 and abs(c.tip_m - self.args.setpoint_m) < TOL_M)
 
     def establish_hold(self, timeout: float, actions: list) -> float | None:
@@ -436,7 +442,9 @@ class Rig:
                     actions.append("arm")
                 last_act = time.monotonic()
             elif c is not None and (c.mode == "idle" or math.isnan(c.setpoint_m)):
-                r = self.setpoint(self.args.setpoint_m)
+                # a short timeout, then again: a call right after a controller restart can
+                # go unanswered (the killed server is still in discovery)
+                r = self.setpoint(self.args.setpoint_m, timeout=5.0)
                 if r is not None and r.success:
                     actions.append("setpoint")
                 last_act = time.monotonic()
@@ -668,7 +676,10 @@ def analyse(rig: Rig, records: list) -> dict:
                 t_cut = r.limit_wall if (r.fault == "disk_full" and r.limit_wall) else r.t0_wall
                 r.tail_lost_s = max(0.0, t_cut - last)
                 in_bag = {round(_stamp_s(d), 6) for _, d in ctl}
-                seen = [s for s, recv in rig.ctl_stamps if first + 0.5 <= recv <= last - 0.5]
+                # not in the 3 s after a process start: a new controller's first statuses
+                # go out before the recorder has discovered it (not a recorder's loss)
+                seen = [s for s, recv in rig.ctl_stamps if first + 0.5 <= recv <= last - 0.5
+                        and not any(0.0 <= recv - t < 3.0 for t in rig.started_wall)]
                 missing = [s for s in seen if round(s, 6) not in in_bag]
                 r.lost_before_tail = len(missing)
                 if missing:
