@@ -411,6 +411,7 @@ class Rig:
         deadline = time.monotonic() + timeout
         since = None
         last_act = 0.0
+        stale_since = None
         while time.monotonic() < deadline:
             self.ex.spin_once(timeout_sec=0.02)
             now = time.monotonic()
@@ -432,7 +433,15 @@ class Rig:
                     actions.append(f"restart {name} (it died)")
                     last_act = time.monotonic()
             o, c = self.out, self.ctl
-            if o is not None and (o.fault or o.estop_latched):
+            stale = c is not None and c.mode == "stale" and o is not None and o.armed
+            stale_since = (stale_since or now) if stale else None
+            if stale_since is not None and now - stale_since > 10.0 and "estimator" in self.procs:
+                # estimates stopped for 10 s with every process up: a stuck estimator
+                self.procs["estimator"].stop()
+                self.start("estimator")
+                actions.append("restart estimator (stuck)")
+                stale_since, last_act = None, time.monotonic()
+            elif o is not None and (o.fault or o.estop_latched):
                 if self.call("reset") is not None:
                     actions.append("reset")
                 last_act = time.monotonic()
