@@ -661,6 +661,10 @@ def analyse(rig: Rig, records: list) -> dict:
             r.zero_note = "was at 0 V"
         elif zero is not None and zero <= end:
             r.t_0v_ms = (zero - t0) * 1e3
+            k = bisect.bisect_left(vt, zero)
+            prev = vt[k - 1] if k > 0 else t0
+            if zero - max(prev, t0) > 0.1:     # the record has a hole before the 0 V
+                r.zero_note = f"record gap {zero - max(prev, t0):.2f} s before the 0 V"
         else:
             r.zero_note = "held"
         if r.fault in ("kill:sim", "kill:emulator"):
