@@ -663,7 +663,9 @@ def analyse(rig: Rig, records: list) -> dict:
             r.t_0v_ms = (zero - t0) * 1e3
             k = bisect.bisect_left(vt, zero)
             prev = vt[k - 1] if k > 0 else t0
-            if zero - max(prev, t0) > 0.1:     # the record has a hole before the 0 V
+            # the sim's record (the bag, the statuses) has a hole before the 0 V; the
+            # emulator's write log has none (a silence there is the fault itself)
+            if rig.kind == "sim" and zero - max(prev, t0) > 0.1:
                 r.zero_note = f"record gap {zero - max(prev, t0):.2f} s before the 0 V"
         else:
             r.zero_note = "held"
