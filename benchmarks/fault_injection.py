@@ -642,11 +642,17 @@ def analyse(rig: Rig, records: list) -> dict:
                 with open(log) as fh:
                     for row in csv.DictReader(fh):
                         volts.append((float(row["t_s"]), float(row["voltage_v"])))
+    import bisect
     if rig.kind == "sim":       # where the bag has no ground truth (the recorder was down)
-        volts += rig.out_volts
+        volts.sort()
+        gt = [t for t, _ in volts]
+
+        def covered(t):
+            k = bisect.bisect_left(gt, t)
+            return any(0 <= j < len(gt) and abs(gt[j] - t) < 0.05 for j in (k - 1, k))
+        volts += [(t, v) for t, v in rig.out_volts if not covered(t)]
     volts.sort()
     out_of_limit = sum(1 for _, v in volts if not math.isfinite(v) or abs(v) > VOLTAGE_LIMIT_V + 1e-6)
-    import bisect
     vt = [t for t, _ in volts]
     for r in records:
         t0 = r.t0_mono if rig.kind == "emulator" else r.t0_wall
