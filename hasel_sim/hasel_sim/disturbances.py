@@ -15,10 +15,16 @@ __all__ = ["DisturbanceError", "DisturbanceQueue", "PendingDisturbance"]
 
 #: a disturbance stamped within this of now counts as due, s
 DUE_TOLERANCE_S = 1e-9
+#: largest accepted |d_u|, N*m: 25 x the paper's fig. 7 torque (0.04 N*m); at 0.3 N*m the
+#: tip already leaves its range, beyond 1 N*m a message is a mistake, not a scenario
+MAX_ABS_D_U_NM = 1.0
+#: largest accepted |d_a|, V: the amplifier's own range (a 1e9 V d_a stopped the plant's
+#: integrator, and with it the sim: the fault-injection benchmark's bad-input burst)
+MAX_ABS_D_A_V = 1.0e4
 
 
 class DisturbanceError(ValueError):
-    """A disturbance whose values or time are not finite numbers."""
+    """A disturbance whose values or time are not finite numbers, or out of range."""
 
 
 @dataclass(frozen=True)
@@ -50,11 +56,16 @@ class DisturbanceQueue:
         Raises
         ------
         DisturbanceError
-            When a value or the time is not a finite real number; nothing is queued.
+            When a value or the time is not a finite real number, or a value is beyond
+            :data:`MAX_ABS_D_U_NM` / :data:`MAX_ABS_D_A_V`; nothing is queued.
         """
         if not (_finite(d_u_nm) and _finite(d_a_v)):
             raise DisturbanceError(f"d_u = {d_u_nm!r} N*m, d_a = {d_a_v!r} V must be finite "
                                    "numbers")
+        if abs(d_u_nm) > MAX_ABS_D_U_NM or abs(d_a_v) > MAX_ABS_D_A_V:
+            raise DisturbanceError(f"d_u = {d_u_nm!r} N*m, d_a = {d_a_v!r} V: allowed are "
+                                   f"|d_u| <= {MAX_ABS_D_U_NM:g} N*m and |d_a| <= "
+                                   f"{MAX_ABS_D_A_V:g} V")
         if not _finite(at_s):
             raise DisturbanceError(f"stamp {at_s!r} s must be a finite time")
         item = PendingDisturbance(float(at_s), float(d_u_nm), float(d_a_v))

@@ -214,6 +214,31 @@ def test_disturbance_rejects_non_finite(bad):
     assert len(q) == 0
 
 
+@pytest.mark.parametrize("bad", [(0.0, 1e9, 0.0), (0.0, 0.0, 1e9), (0.0, -1.01, 0.0),
+                                 (0.0, 0.0, -1.0001e4)])
+def test_disturbance_rejects_out_of_range_and_names_the_limits(bad):
+    q = DisturbanceQueue()
+    with pytest.raises(DisturbanceError, match=r"\|d_u\| <= 1 N\*m and \|d_a\| <= 10000 V"):
+        q.push(*bad)
+    assert len(q) == 0
+
+
+def test_disturbance_at_the_limits_is_queued_and_the_plant_runs_through_it():
+    """The largest accepted values keep the plant's integrator going (a 1e9 V d_a did not)."""
+    from hasel_model import HaselModel, HaselParameters
+    from hasel_sim.disturbances import MAX_ABS_D_A_V, MAX_ABS_D_U_NM
+    from hasel_sim.sim_core import SimRig
+
+    for d_u, d_a in ((MAX_ABS_D_U_NM, 0.0), (0.0, MAX_ABS_D_A_V), (-MAX_ABS_D_U_NM, -MAX_ABS_D_A_V)):
+        rig = SimRig(HaselModel(HaselParameters.default(4)), 1e-3)
+        rig.schedule_disturbance(0.0, d_u, d_a)
+        rig.apply_due_disturbances(0.0)
+        assert (rig.d_u_nm, rig.d_a_v) == (d_u, d_a)
+        for _ in range(200):
+            sample = rig.tick()
+        assert math.isfinite(sample.tip_m)
+
+
 # ---------------------------------------------------------------- the lock-step loop
 class FakeGraph:
     """A rig and a controller for LockstepScheduler.run: the controller answers each
