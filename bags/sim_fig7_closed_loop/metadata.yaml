@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 10000000000
-    message_count: 8206
+    message_count: 8208
     path: closed_loop.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 8206
+  message_count: 8208
   relative_file_paths:
   - closed_loop.mcap
   ros_distro: rosbags
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: hasel_interfaces/msg/RigMeasurement
       type_description_hash: 
         RIHS01_63da2ead42fdb4c53423e00dda0827b75ad9f0ed973464ad7f785e2d7b21c5be
-  - message_count: 1001
+  - message_count: 1002
     topic_metadata:
       name: /hasel/voltage_command
       offered_qos_profiles: []
@@ -51,14 +51,14 @@ rosbag2_bagfile_information:
       type: hasel_interfaces/msg/StateEstimate
       type_description_hash: 
         RIHS01_8bfb70e699d1de95ac38d7f4439bd9b12dc2d7ea835cea9f952ebeb747f600cd
-  - message_count: 1001
+  - message_count: 1002
     topic_metadata:
       name: /hasel/controller/status
       offered_qos_profiles: []
       serialization_format: cdr
       type: hasel_interfaces/msg/ControllerStatus
       type_description_hash: 
-        RIHS01_e9421dbd3ab18012c63c426b1744cce63eb0cbe701386eadfca9bb5332eb0476
+        RIHS01_97e808121bfa30884f8f139dd1f9d37721fefb792c45679a0f605f6f21c3852c
   - message_count: 197
     topic_metadata:
       name: /hasel/output/status

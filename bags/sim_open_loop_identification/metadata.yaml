@@ -58,7 +58,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: hasel_interfaces/msg/ControllerStatus
       type_description_hash: 
-        RIHS01_e9421dbd3ab18012c63c426b1744cce63eb0cbe701386eadfca9bb5332eb0476
+        RIHS01_97e808121bfa30884f8f139dd1f9d37721fefb792c45679a0f605f6f21c3852c
   - message_count: 119
     topic_metadata:
       name: /hasel/output/status
