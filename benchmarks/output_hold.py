@@ -25,7 +25,8 @@ the start (before the load), during the hold (mean and max of samples every 5 s)
 at the end.
 
 The true tip: on ``--rig sim`` from the sim's ground truth (``hasel/sim/ground_truth``,
-a raw subscription that parses only the tip: the probe's own CPU time is printed); on
+a raw subscription that parses only the tip, on the EventsExecutor; the probe runs at
+nice ``PROBE_NICE`` during the hold and its own CPU time is printed); on
 ``--rig emulator`` from the emulator's plant itself: the emulator runs inside a small
 wrapper of this script (``--serve-emulator``) that samples its plant's tip every 5 ms
 and writes the samples when it is stopped -- no ROS traffic, and not the laser's
@@ -125,6 +126,10 @@ def within_pct(samples, t0: float, t1: float, setpoint: float, tol: float = 5e-4
     return 100.0 * inside / total if total > 0 else math.nan
 
 
+#: niceness added to the probe (this process) for the hold; the graph and the load run at 0
+PROBE_NICE = 5
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -195,7 +200,11 @@ def main() -> int:
             import rclpy
 
             node = rclpy.create_node("hold_probe", context=ctx)
-            ex = SingleThreadedExecutor(context=ctx)
+            try:    # the probe's 1 kHz ground-truth callbacks cost several times less here
+                from rclpy.experimental import EventsExecutor
+                ex = EventsExecutor(context=ctx)
+            except ImportError:
+                ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             counts = collections.Counter()
             truth: list = []          # (t_s, true tip_m): the sim's stamps on the sim rig
@@ -248,6 +257,9 @@ def main() -> int:
             t_end = time.monotonic() + args.settle_s
             while time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.05)
+            # the probe is the instrument, not part of the graph: during the hold it runs at
+            # nice PROBE_NICE, so that it takes its CPU from the load's share, not the graph's
+            os.nice(PROBE_NICE)
             state["holding"] = True
             state["fault"] = False
             counts.clear()
