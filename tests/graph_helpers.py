@@ -148,3 +148,17 @@ def spin_until_done(runner: GraphRunner, ex, timeout_s: float) -> str:
     while runner.poll() is None and time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.05)
     return runner.poll() or f"graph still running after {timeout_s:g} s"
+
+
+def equilibrium_estimate(voltage_v: float = 8000.0):
+    """A StateEstimate at the equilibrium of the table's model (n = 4) under ``voltage_v``
+    (the stamps are set per message by the test)."""
+    from hasel_interfaces.msg import StateEstimate
+    from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
+
+    model = HaselModel(HaselParameters.default(4))
+    eq = EquilibriumSolver(model).at_voltage(voltage_v)
+    s = model.split(eq.state)
+    return StateEstimate(n=4, theta_rad=s["theta"].tolist(), l_p_m=s["l_p"].tolist(),
+                         p_nms=s["p"].tolist(), phi_wb=s["phi"].tolist(), q_c=s["Q"].tolist(),
+                         tip_m=float(eq.tip_m), voltage_v=float(voltage_v))

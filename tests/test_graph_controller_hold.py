@@ -8,23 +8,12 @@ from __future__ import annotations
 import threading
 import time
 
+from graph_helpers import equilibrium_estimate
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
 RAMP_V_PER_S = 40_000.0   # test-sized: 8 kV in 0.2 s
 HOLD_S = 0.3
 
-
-def _estimate_template():
-    """A StateEstimate at the 8 kV equilibrium (the stamps are set per message)."""
-    from hasel_interfaces.msg import StateEstimate
-    from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
-
-    model = HaselModel(HaselParameters.default(4))
-    eq = EquilibriumSolver(model).at_voltage(8000.0)
-    s = model.split(eq.state)
-    return StateEstimate(n=4, theta_rad=s["theta"].tolist(), l_p_m=s["l_p"].tolist(),
-                         p_nms=s["p"].tolist(), phi_wb=s["phi"].tolist(), q_c=s["Q"].tolist(),
-                         tip_m=float(eq.tip_m), voltage_v=8000.0)
 
 
 def test_controller_holds_then_ramps_then_stale_and_counts_each():
@@ -35,7 +24,7 @@ def test_controller_holds_then_ramps_then_stale_and_counts_each():
     from hasel_interfaces.srv import SetTipPosition
     from hasel_ros import names, qos
 
-    template = _estimate_template()
+    template = equilibrium_estimate()
     with DomainLease() as lease:
         proc = launch_executable(ros_env(lease.domain_id), "hasel_controller", [
             "--ros-args", "-p", "status_decimation:=1", "-p", f"stale_hold_s:={HOLD_S}",

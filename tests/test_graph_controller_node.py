@@ -9,22 +9,11 @@ import math
 import time
 
 import pytest
+from graph_helpers import equilibrium_estimate
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
 NS = "/rig2"
 
-
-def _estimate_template():
-    """A StateEstimate at the 8 kV equilibrium (the stamps are set per message)."""
-    from hasel_interfaces.msg import StateEstimate
-    from hasel_model import EquilibriumSolver, HaselModel, HaselParameters
-
-    model = HaselModel(HaselParameters.default(4))
-    eq = EquilibriumSolver(model).at_voltage(8000.0)
-    s = model.split(eq.state)
-    return StateEstimate(n=4, theta_rad=s["theta"].tolist(), l_p_m=s["l_p"].tolist(),
-                         p_nms=s["p"].tolist(), phi_wb=s["phi"].tolist(), q_c=s["Q"].tolist(),
-                         tip_m=float(eq.tip_m), voltage_v=8000.0)
 
 
 def test_controller_names_output_supervision_and_clean_exit():
@@ -35,7 +24,7 @@ def test_controller_names_output_supervision_and_clean_exit():
     from hasel_interfaces.srv import SetTipPosition
     from hasel_ros import qos
 
-    template = _estimate_template()
+    template = equilibrium_estimate()
     with DomainLease() as lease:
         proc = launch_executable(ros_env(lease.domain_id), "hasel_controller", [
             "--ros-args", "-r", "__node:=ctl2", "-r", f"__ns:={NS}",
