@@ -18,6 +18,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from hasel_driver.backend import Backend, BackendError, Sample  # noqa: E402
 from hasel_driver.nodes.driver_node import PARAMETERS, DriverNode, spin_safely  # noqa: E402
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

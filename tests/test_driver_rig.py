@@ -29,6 +29,8 @@ from hasel_driver.modbus_daq import DaqConfig  # noqa: E402
 from hasel_interfaces.msg import OutputStatus, RigMeasurement, VoltageCommand  # noqa: E402
 from hasel_ros import names, qos  # noqa: E402
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 ARM_SERVICE, ESTOP_SERVICE, RESET_SERVICE = names.OUTPUT_ARM, names.OUTPUT_ESTOP, names.OUTPUT_RESET
 COMMAND_TOPIC, MEASUREMENT_TOPIC, STATUS_TOPIC = (names.VOLTAGE_COMMAND, names.MEASUREMENT,
                                                   names.OUTPUT_STATUS)

@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import yaml
 from graph_helpers import call_service, count_from_output, dump_logs, make_runner, read_bag, sim_time_node
 from ros_helpers import ros_context
+
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
 
 SETPOINT_M = 0.02
 #: The paper gives no numeric tolerance; we use the 2 % settling band (0.4 mm).

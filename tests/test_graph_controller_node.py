@@ -11,6 +11,8 @@ import time
 import pytest
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 NS = "/rig2"
 
 

@@ -7,6 +7,8 @@ import time
 import pytest
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 
 @pytest.mark.parametrize("exe", ["hasel_estimator", "hasel_controller"])
 def test_a_parameters_file_of_another_n_is_refused_at_start(exe, tmp_path):

@@ -18,6 +18,8 @@ import time
 import pytest
 from ros_helpers import ros_context, spin_until
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 
 def _truth_msg(status="ground_truth"):
     from hasel_interfaces.msg import StateEstimate

@@ -12,7 +12,10 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
+
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
 
 RIGS = {"/rig1": 0.02, "/rig2": 0.01}
 SIM_ARGS = ["-p", "sensor_rate_hz:=200.0", "-p", "start_armed:=false",

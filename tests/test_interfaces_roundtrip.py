@@ -11,6 +11,8 @@ import textwrap
 import pytest
 from ros_helpers import ros_context, spin_until
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 N = 4
 
 SERVER = textwrap.dedent(

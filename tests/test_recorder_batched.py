@@ -12,8 +12,11 @@ from __future__ import annotations
 import json
 import time
 
+import pytest
 from graph_helpers import read_bag
 from ros_helpers import ros_context
+
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
 
 TOPIC = "/test/seq"
 

@@ -13,6 +13,8 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from hasel_sim.nodes.sim_node import SimNode  # noqa: E402
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 FAST = [Parameter("sensor_rate_hz", value=200.0), Parameter("integrator", value="dg")]
 
 

@@ -5,10 +5,13 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pytest
 import yaml
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
 from hasel_estimation.config import PARAMETERS
+
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PARAMS_FILE = os.path.join(HERE, "..", "config", "estimator.yaml")

@@ -45,6 +45,8 @@ def test_resolve_topics_takes_relative_and_default_absolute_names():
 # ------------------------------------------------------------------ rclpy parts
 rclpy = pytest.importorskip("rclpy")
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 
 def test_recorder_qos_has_the_publishers_durability():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
