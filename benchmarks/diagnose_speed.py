@@ -199,24 +199,24 @@ def run_profile(args) -> int:
     orig_sim = fit.CandidateModel.simulate
 
     def simulate(self, values):
-        t0 = time.perf_counter()
+        t0 = time.process_time()          # CPU seconds: robust to other load on the machine
         try:
             return orig_sim(self, values)
         finally:
             c = sims[(phase[0], self.candidate or "(baseline)")]
             c[0] += 1
-            c[1] += time.perf_counter() - t0
+            c[1] += time.process_time() - t0
 
     def wrap_kernel(name):
         orig = getattr(FastSimulator, name)
 
         def f(self, *a, **kw):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             try:
                 return orig(self, *a, **kw)
             finally:
                 kern[name][0] += 1
-                kern[name][1] += time.perf_counter() - t0
+                kern[name][1] += time.process_time() - t0
         return f
 
     def tagged(fn, name):
@@ -249,7 +249,7 @@ def run_profile(args) -> int:
     print(f"fit grid {data.dt_fit_s * 1e3:g} ms ({data.t_fit.size} points), {u.size} native "
           f"zero-order-hold samples: {switches} input switches = {switches / args.duration:.0f} "
           f"segments per s of record")
-    print("\nphase / model: simulations, seconds, ms per simulation")
+    print("\nphase / model: simulations, CPU seconds, CPU ms per simulation")
     per_phase = defaultdict(lambda: [0, 0.0])
     for (ph, cand), (n, sec) in sorted(sims.items(), key=lambda kv: -kv[1][1]):
         per_phase[ph][0] += n
@@ -257,13 +257,13 @@ def run_profile(args) -> int:
         print(f"  {ph:15s} {cand:22s} {n:5d} {sec:8.2f} {1e3 * sec / max(n, 1):8.1f}")
     print("per phase:")
     for ph, (n, sec) in per_phase.items():
-        print(f"  {ph:15s} {n:5d} simulations {sec:8.2f} s")
+        print(f"  {ph:15s} {n:5d} simulations {sec:8.2f} CPU s")
     tot_n = sum(n for n, _ in sims.values())
     tot_s = sum(sec for _, sec in sims.values())
-    print(f"all: {tot_n} simulations, {tot_s:.1f} s ({100 * tot_s / wall:.0f} % of the wall time)")
+    print(f"all: {tot_n} simulations, {tot_s:.1f} CPU s ({100 * tot_s / cpu:.0f} % of the CPU time)")
     for name, (n, sec) in kern.items():
-        print(f"kernel FastSimulator.{name}: {n} calls, {sec:.2f} s, {1e3 * sec / max(n, 1):.1f} ms each")
-    print("candidate fit times (timing_s per candidate):")
+        print(f"kernel FastSimulator.{name}: {n} calls, {sec:.2f} CPU s, {1e3 * sec / max(n, 1):.1f} ms each")
+    print("candidate fit wall times (fit_time_s per candidate):")
     for nme, c in sorted(s["candidates"].items(), key=lambda kv: -kv[1]["fit_time_s"]):
         print(f"  {nme:22s} {c['fit_time_s']:7.2f} s")
     print(f"timing_s: {s['timing_s']}")

@@ -6,12 +6,26 @@
 - ``launch``: starts Python snippets/modules/executables as separate processes
   with that environment; every process is stopped at teardown, and its
   output is printed if the test failed.
+
+Generated records are cached on disk by tests/record_cache.py (``pytest_configure`` below
+names the folder); graph tiers are the root conftest.py's.
 """
 from __future__ import annotations
 
+import os
+
 import pytest
+from record_cache import ENV as RECORD_CACHE_ENV
 from ros_helpers import DomainLease, launch_executable, launch_python
 from ros_helpers import ros_env as _ros_env
+
+
+def pytest_configure(config):
+    """Generated records (tests/record_cache.py) are kept in pytest's cache folder, shared by
+    the xdist workers and reused by later runs (keyed by arguments and generator source)."""
+    cache = getattr(config, "cache", None)          # None with -p no:cacheprovider
+    if cache is not None and RECORD_CACHE_ENV not in os.environ:
+        os.environ[RECORD_CACHE_ENV] = str(cache.mkdir("hasel_records"))
 
 
 @pytest.fixture

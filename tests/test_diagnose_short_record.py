@@ -20,6 +20,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import EFFECTS, draw_base, generate
+from record_cache import cached, key
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the minimum validation gain, NRMSE points (as test_diagnosis_hidden_effects.py).
@@ -28,7 +29,7 @@ MIN_GAIN_PP = 1.0
 
 def _diagnose(tmp_path, kind, seed, duration_s, *extra):
     P, _ = draw_base(np.random.default_rng(seed + 1), 0.2)
-    d = generate(kind, seed=seed, duration_s=duration_s, P=P)
+    d = cached(generate, kind, seed=seed, duration_s=duration_s, P=P)
     csv = tmp_path / "measured.csv"
     np.savetxt(csv, np.column_stack([d["t_s"], d["voltage_v"], d["tip_m"]]), delimiter=",",
                header="t_s,voltage_v,tip_m", comments="", fmt="%.10g")
@@ -71,3 +72,23 @@ def test_short_records_are_what_the_generator_makes(kind):
     a = generate(kind, seed=11, duration_s=3.0)
     b = generate(kind, seed=11, duration_s=3.0)
     assert np.array_equal(a["tip_m"], b["tip_m"]) and a["trapped_fraction"] == 0.0
+
+
+def test_cached_record_is_the_generated_one(tmp_path, monkeypatch):
+    """tests/record_cache.py returns what the generator makes, keyed by every argument."""
+    import record_cache
+
+    monkeypatch.setenv(record_cache.ENV, str(tmp_path))
+    P, _ = draw_base(np.random.default_rng(4), 0.2)
+    fresh = generate("creep", seed=5, duration_s=3.0, P=P)
+    first = cached(generate, "creep", seed=5, duration_s=3.0, P=P)     # made and stored
+    again = cached(generate, "creep", seed=5, duration_s=3.0, P=P)     # read back
+    assert len(list(tmp_path.glob("*.pkl"))) == 1
+    for d in (first, again):
+        assert d["effect"] == fresh["effect"] and d["kind"] == fresh["kind"]
+        for k in ("t_s", "voltage_v", "tip_m", "tip_true_m"):
+            assert np.array_equal(d[k], fresh[k])
+    k0 = key(generate, "creep", seed=5, duration_s=3.0, P=P)
+    assert key(generate, "creep", seed=6, duration_s=3.0, P=P) != k0
+    assert key(generate, "creep", seed=5, duration_s=3.0, P=P.replace(K_b=P.K_b * 1.01)) != k0
+    assert key(generate, "creep", seed=5, duration_s=3.0) != k0

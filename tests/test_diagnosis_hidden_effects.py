@@ -21,6 +21,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import draw_base, generate
+from record_cache import cached
 
 from hasel_diagnosis.data import Record
 
@@ -34,7 +35,7 @@ BASE_SPREAD = 0.2
 
 def _diagnose(tmp_path, kind, seed, duration_s=40.0):
     P, _ = draw_base(np.random.default_rng(seed + 1), BASE_SPREAD)
-    d = generate(kind, seed=seed, duration_s=duration_s, P=P)
+    d = cached(generate, kind, seed=seed, duration_s=duration_s, P=P)
     csv = tmp_path / "measured.csv"
     Record(d["t_s"], d["voltage_v"], d["tip_m"]).save_csv(csv)
     js = tmp_path / "out.json"

@@ -36,6 +36,7 @@ from hasel_model import HaselParameters
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import EFFECTS, draw_base, generate
+from record_cache import cached
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a diagnosis takes 30-60 s on a quiet machine and several minutes on a loaded one
@@ -108,7 +109,7 @@ _MISSED_WITH_SPREAD = {("tip_load", 687101529), ("tip_load", 28365615)}
     if (k, s) in _MISSED_WITH_SPREAD else (k, s) for k, s in CASES])
 def test_hidden_effect_is_named_base_spread(tmp_path, kind, seed):
     P, _ = draw_base(np.random.default_rng(seed + 1), 0.2)
-    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S, P=P), P)
+    _check(tmp_path, kind, cached(generate, kind, seed=seed, duration_s=DURATION_S, P=P), P)
 
 
 @pytest.mark.parametrize("kind,seed", sorted(_MISSED_WITH_SPREAD))
@@ -116,5 +117,5 @@ def test_missed_draw_is_named_at_the_tables_base(tmp_path, kind, seed):
     """A draw missed with the base spread, at the table's base: named. So its miss is the
     spread's, not an effect too small to find. (The other draws ran at the table's base too
     until their spread versions passed; those duplicates were removed.)"""
-    _check(tmp_path, kind, generate(kind, seed=seed, duration_s=DURATION_S),
+    _check(tmp_path, kind, cached(generate, kind, seed=seed, duration_s=DURATION_S),
            HaselParameters.default(n=4))

@@ -24,6 +24,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hidden_effects import BASE_FREE, OUT_OF_CATALOGUE, OUTSIDE_FREE, draw_base, generate
+from record_cache import cached
 
 from hasel_diagnosis.data import Record
 from hasel_model import HaselParameters
@@ -43,7 +44,7 @@ def _record(tmp_path, kind, seed, names=BASE_FREE):
             f[k] = 1.0 + float(rng.choice([-1.0, 1.0]) * rng.uniform(0.1, 0.2))
         P = P.replace(**{k: float(HaselParameters.default(n=4).values[k][0]) * f[k]
                          for k in ("R", "r_L")})
-    d = generate(kind, seed=seed, duration_s=DURATION_S, P=P)
+    d = cached(generate, kind, seed=seed, duration_s=DURATION_S, P=P)
     csv = tmp_path / "measured.csv"
     Record(d["t_s"], d["voltage_v"], d["tip_m"]).save_csv(csv)
     return d, f, csv
@@ -114,7 +115,7 @@ def test_measurement_chain_effect_is_named_or_ambiguous_with_it(tmp_path, kind, 
 
 
 def test_json_only_and_readers_like_identify(tmp_path):
-    d = generate(None, seed=_SEEDS[9], duration_s=12.0)
+    d = cached(generate, None, seed=_SEEDS[9], duration_s=12.0)
     csv = tmp_path / "semi.csv"
     with open(csv, "w") as fh:
         fh.write("# exported by a DAQ\ntime;U_kV;tip_mm\n")

@@ -16,6 +16,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from peano_records import EFFECTS, generate
+from record_cache import cached
 
 peano = pytest.importorskip("hasel_model.peano")
 
@@ -38,7 +39,7 @@ def _diagnose(d):
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("kind,case", CASES)
 def test_peano_hidden_effect_is_named_or_nothing(kind, case):
-    d = generate(kind, seed=SEEDS[case])
+    d = cached(generate, kind, seed=SEEDS[case])
     for k, v in d["effect"].items():
         lo, hi = EFFECTS[kind][k]
         assert lo <= abs(v) <= hi
