@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from diagnose_cli import worker_args
 from hidden_effects import EFFECTS, draw_base, generate
 from record_cache import cached, key
 
@@ -35,7 +36,7 @@ def _diagnose(tmp_path, kind, seed, duration_s, *extra):
                header="t_s,voltage_v,tip_m", comments="", fmt="%.10g")
     js = tmp_path / "out.json"
     proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--json", str(js),
-                           *extra], capture_output=True, text=True, timeout=600)
+                           *extra, *worker_args()], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return d, json.loads(js.read_text())
 

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from diagnose_cli import worker_args
 from hidden_effects import draw_base, generate
 from record_cache import cached
 
@@ -40,7 +41,7 @@ def _diagnose(tmp_path, kind, seed, duration_s=40.0):
     Record(d["t_s"], d["voltage_v"], d["tip_m"]).save_csv(csv)
     js = tmp_path / "out.json"
     proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--report",
-                           str(tmp_path / "report"), "--json", str(js)],
+                           str(tmp_path / "report"), "--json", str(js), *worker_args()],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return d, json.loads(js.read_text())

@@ -35,6 +35,7 @@ import pytest
 from hasel_model import HaselParameters
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from diagnose_cli import worker_args
 from hidden_effects import EFFECTS, draw_base, generate
 from record_cache import cached
 
@@ -55,7 +56,7 @@ def _diagnose(tmp_path, d):
                header="t_s,voltage_v,tip_m", comments="", fmt="%.10g")
     js = tmp_path / "out.json"
     proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--report",
-                           str(tmp_path / "report"), "--json", str(js)],
+                           str(tmp_path / "report"), "--json", str(js), *worker_args()],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return json.loads(js.read_text())

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from diagnose_cli import worker_args
 from hidden_effects import BASE_FREE, OUT_OF_CATALOGUE, OUTSIDE_FREE, draw_base, generate
 from record_cache import cached
 
@@ -53,7 +54,7 @@ def _record(tmp_path, kind, seed, names=BASE_FREE):
 def _diagnose(tmp_path, csv, *extra):
     js = tmp_path / "out.json"
     proc = subprocess.run([str(ROOT / ".venv/bin/hasel-diagnose"), str(csv), "--json", str(js),
-                           *extra], capture_output=True, text=True, timeout=600)
+                           *extra, *worker_args()], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return json.loads(js.read_text())
 
