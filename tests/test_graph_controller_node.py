@@ -12,6 +12,8 @@ import pytest
 from graph_helpers import equilibrium_estimate
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
 
+pytestmark = pytest.mark.graph  # it starts rclpy contexts (tiers: conftest.py)
+
 NS = "/rig2"
 
 
