@@ -14,9 +14,12 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from ros_helpers import ros_context
 
 from hasel_identification.io.mcap_scan import scan_mcap
+
+pytestmark = pytest.mark.graph   # starts ROS processes / an rclpy context (conftest.py, tiers)
 
 TOPIC = "/test/seq"
 PERIOD_S = 0.25

@@ -8,8 +8,11 @@ from __future__ import annotations
 import threading
 import time
 
+import pytest
 from graph_helpers import equilibrium_estimate
 from ros_helpers import DomainLease, launch_executable, ros_context, ros_env, spin_until
+
+pytestmark = pytest.mark.graph   # starts ROS processes / an rclpy context (conftest.py, tiers)
 
 RAMP_V_PER_S = 40_000.0   # test-sized: 8 kV in 0.2 s
 HOLD_S = 0.3

@@ -33,8 +33,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from graph_helpers import call_service, dump_logs, make_runner, sim_time_node
 from ros_helpers import ros_context
+
+pytestmark = pytest.mark.graph   # starts ROS processes / an rclpy context (conftest.py, tiers)
 
 # The output's watchdog, sim time. Longer than the controller's stale timeout (50 ms) plus
 # a period: a controller triggered by estimates sends nothing while it waits for the

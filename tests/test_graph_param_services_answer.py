@@ -22,6 +22,8 @@ from ros_helpers import RosProcess, ros_context, spin_until
 
 from hasel_bringup.runner import GraphDescription
 
+pytestmark = pytest.mark.graph   # starts ROS processes / an rclpy context (conftest.py, tiers)
+
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "hasel_bringup" / "config"
 #: ros2cli's wait for the parameter services, s

@@ -21,9 +21,12 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
 from ros_helpers import RosProcess, ros_context
 
 from hasel_bringup.runner import GraphDescription
+
+pytestmark = pytest.mark.graph   # starts ROS processes / an rclpy context (conftest.py, tiers)
 
 REPO = Path(__file__).resolve().parents[1]
 SIM_GRAPH = REPO / "hasel_bringup" / "config" / "sim_graph.yaml"
