@@ -1,5 +1,8 @@
-"""The diagnosis names a hidden measurement-chain or retention effect on synthetic
-Peano-HASEL records, and names nothing on null records (issue 16, Tests).
+"""The diagnosis finds a hidden measurement-chain or retention effect on synthetic
+Peano-HASEL records, and names nothing on null records (issue 16, Tests). Since rule 5
+applies on the Peano path (issue 24), "finds" is: named, or the leading partial
+explanation of a residual it does not make white (never a wrong name), with the fitted
+magnitude within x2 of the hidden one.
 
 Records from tests/peano_records.py (a truth plant written independently of
 hasel_model and hasel_diagnosis; base k, eps_r, b drawn within +-15 % of the
@@ -38,7 +41,7 @@ def _diagnose(d):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("kind,case", CASES)
-def test_peano_hidden_effect_is_named_or_nothing(kind, case):
+def test_peano_hidden_effect_is_found_and_nothing_else_named(kind, case):
     d = cached(generate, kind, seed=SEEDS[case])
     for k, v in d["effect"].items():
         lo, hi = EFFECTS[kind][k]
@@ -47,8 +50,13 @@ def test_peano_hidden_effect_is_named_or_nothing(kind, case):
     if kind is None:
         assert out["cause"] is None, out["verdict"]
         return
-    assert out["cause"] == kind, (d["effect"], out["verdict"])
-    assert out["fit_extended_pct"] > out["fit_baseline_pct"]
+    # rule 5 holds on the Peano path too (issue 24): the true cause is named, or, where its
+    # fit still leaves a structured residual, it is the leading partial explanation and
+    # the verdict names nothing; never another cause
+    assert out["cause"] in (kind, None), (d["effect"], out["verdict"])
+    if out["cause"] is None:
+        assert out["status"] == "unexplained" and out["partial"] == kind, (d["effect"], out)
+    assert out["scores"][kind]["gain_pct_points"] > 0, out["scores"][kind]
     fitted = out["results"][kind].params
     for k, v in d["effect"].items():           # the fitted magnitude is the hidden one's order
         assert 0.5 * abs(v) <= abs(fitted[f"{kind}.{k}"]) <= 2.0 * abs(v), (k, v, fitted)
