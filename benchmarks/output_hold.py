@@ -27,7 +27,8 @@ at the end.
 The true tip: on ``--rig sim`` from the sim's ground truth (``hasel/sim/ground_truth``,
 a raw subscription that parses only the tip, on the EventsExecutor; the probe runs at
 nice ``PROBE_NICE`` during the hold and its own CPU time is printed); on
-``--rig emulator`` from the emulator's plant itself: the emulator runs inside a small
+``--rig emulator`` from the emulator's plant itself: the emulator (the stand-in for the
+rig's hardware, so at nice ``EMULATOR_NICE``, above the load, where permitted) runs inside a small
 wrapper of this script (``--serve-emulator``) that samples its plant's tip every 5 ms
 and writes the samples when it is stopped -- no ROS traffic, and not the laser's
 reading. ``tip_within_0p5mm_pct`` is the share of the hold (time-weighted) with the
@@ -99,6 +100,12 @@ def serve_emulator(port: int, out_path: str) -> int:
     from hasel_driver.emulator import DaqEmulator
     from hasel_driver.modbus_daq import DaqConfig
 
+    try:    # before the plant's child process is spawned: it inherits the niceness
+        os.nice(EMULATOR_NICE)
+        print(f"emulator (the rig's DAQ and actuator) at nice {EMULATOR_NICE}", flush=True)
+    except PermissionError:
+        print(f"emulator at nice 0: nice {EMULATOR_NICE} needs privileges; its answers then "
+              "compete with the load like the graph's", flush=True)
     emu = DaqEmulator(DaqConfig.from_yaml(None), "model", port=port).start()
     print(f"hasel_daq_emulator listening on 127.0.0.1:{emu.port}", flush=True)
     stop = threading.Event()
@@ -128,6 +135,11 @@ def within_pct(samples, t0: float, t1: float, setpoint: float, tol: float = 5e-4
 
 #: niceness added to the probe (this process) for the hold; the graph and the load run at 0
 PROBE_NICE = 5
+#: niceness of the emulator on ``--rig emulator``: it stands for the rig's hardware (the DAQ
+#: and the actuator), which on a real rig does not share the computer's cores with the
+#: load; at nice 0 it was starved once in a 600 s hold under --load 2 (a Modbus answer
+#: later than the driver's 0.1 s timeout: the driver's link-loss fault)
+EMULATOR_NICE = -5
 
 
 def _free_port() -> int:

@@ -33,7 +33,7 @@ __all__ = ["DacWrite", "DaqEmulator", "FirstOrderPlant", "ProcessPlant", "make_p
            "plant_for_emulator", "main"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)   # no __dict__: a 600 s run keeps ~300k of them
 class DacWrite:
     """One value that reached the emulated DAC.
 
