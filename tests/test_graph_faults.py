@@ -41,11 +41,16 @@ pytestmark = pytest.mark.graph   # starts ROS processes / an rclpy context (conf
 
 # The output's watchdog, sim time. Longer than the controller's stale timeout (50 ms) plus
 # a period: a controller triggered by estimates sends nothing while it waits for the
-# stale timeout, so a watchdog of 50 ms would fire before the controller's own reaction
-# (with the defaults, 0.5 s against 50 ms, the margin is wide).
-WATCHDOG_S = 0.1
+# stale timeout, so a watchdog of 50 ms would fire before the controller's own reaction.
+#: the sim's output watchdog: the shipped 0.5 s. A shorter one (0.1 s) raced the
+#: lock-step sim: with the estimator dead nothing answers a tick, the sim runs on
+#: without waiting (its lockstep_timeout_s) faster than real time, and the alive
+#: controller's stale-timer commands (hold, ramp, 0 V; on sim time) arrived more than
+#: 0.1 s of sim time late: a watchdog fault the real-time graph does not have
+WATCHDOG_S = 0.5
 SLEW_V_PER_S = 1e5       # the sim's default effective slew and discharge rate
 PERIOD_S = 0.005         # test sensor period
+CONTROL_PERIOD_S = 0.01  # the test graph's controller rate, 100 Hz (graph_helpers)
 LIMIT_V = 10_000.0
 
 
@@ -127,11 +132,15 @@ def test_kill_each_sim_graph_node(tmp_path, ros_env, ros_domain):
             spin_until(lambda: truth[-1].voltage_v == 0.0, "0 V after the estimator died",
                        alive=("sim", "controller"))
             last_est = max(_t(m.header.stamp) for m in est)
-            t_zero = next(_t(m.header.stamp) for m in truth
-                          if _t(m.header.stamp) > last_est and m.voltage_v == 0.0)
-            # stale timeout (50 ms) + hold (40 ms) + the ramps of the controller and of
-            # the output (each at most V / 100 kV/s) + sensor-period quantisation
-            assert t_zero - last_est <= 0.05 + 0.04 + 2 * v_before / SLEW_V_PER_S + 4 * PERIOD_S
+            t_zero = next(_t(c.header.stamp) for c in commands
+                          if _t(c.header.stamp) > last_est and c.voltage_v == 0.0)
+            # the controller's own reaction, on its clock: stale timeout (50 ms) + hold
+            # (40 ms) + its ramp (at most V / 100 kV/s) + three control periods (its timer
+            # quantises the stale detection, the end of the hold and of the ramp). (The output's
+            # 0 V in the sim's time would also carry how far the controller's timer lags the
+            # lock-step sim, which runs on without waiting once nothing answers a tick:
+            # 0.17-0.21 s measured, not a property of the controller.)
+            assert t_zero - last_est <= 0.05 + 0.04 + v_before / SLEW_V_PER_S + 3 * CONTROL_PERIOD_S
             assert status[-1].armed and not status[-1].fault, status[-1].fault_reason + dump_logs(runner)
             n_arm = len(status)
             restart("estimator")
