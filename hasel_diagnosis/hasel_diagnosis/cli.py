@@ -90,11 +90,11 @@ def _elements(cause, params: dict) -> dict:
 def _print_notes(datasets) -> None:
     """What the reader assumed or cut in each record (a cut bag or CSV: what was lost,
     docs/identification.md "Cut and damaged records"), on stderr."""
+    from hasel_identification.io.options import assumed_lines
+
     for ds in datasets:
-        if ds is None:
-            continue
-        for note in ds.meta.get("assumed", []):
-            print(f"hasel-diagnose: {ds.name}: {note}", file=sys.stderr)
+        for line in assumed_lines(ds) if ds is not None else ():
+            print(f"hasel-diagnose: {line}", file=sys.stderr)
 
 
 def _curling(a, ap, model):

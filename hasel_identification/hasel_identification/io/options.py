@@ -120,12 +120,15 @@ def load_records(paths, args, role: str = "estimation") -> list:
     return out
 
 
+def assumed_lines(ds: Dataset) -> list:
+    """Lines saying what was assumed (or cut) in reading ``ds``, each ``"<name>: <note>"``."""
+    return [f"{ds.name}: {a}" for a in ds.meta.get("assumed", [])]
+
+
 def describe(ds: Dataset) -> list:
     """Lines saying what was assumed in reading ``ds`` and what its hygiene did."""
-    lines = [f"{ds.name}: {a}" for a in ds.meta.get("assumed", [])]
-    lines.append(f"{ds.name}: {ds.hygiene_text()}")
-    return lines
+    return [*assumed_lines(ds), f"{ds.name}: {ds.hygiene_text()}"]
 
 
-__all__ = ["add_input_arguments", "load_records", "describe", "scale_option", "is_bag",
+__all__ = ["add_input_arguments", "load_records", "describe", "assumed_lines", "scale_option", "is_bag",
            "paired_spec", "KNOWN_INPUT_POLICIES"]
