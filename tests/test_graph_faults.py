@@ -64,7 +64,13 @@ def test_kill_each_sim_graph_node(tmp_path, ros_env, ros_domain):
     from hasel_interfaces.msg import ControllerStatus, OutputStatus, StateEstimate, VoltageCommand
     from hasel_interfaces.srv import SetTipPosition
 
-    runner = make_runner(tmp_path, ros_env, overrides=[
+    # The restarted nodes talk over UDP only. Once in CI (of about ten runs) a controller
+    # restarted after its SIGKILL came up, was matched by the sim, and received nothing
+    # for 90 s (no estimate, no /clock): the symptom of Fast DDS 2.14's shared-memory
+    # transport after a killed participant (eProsima/Fast-DDS#5053, #2811), which a
+    # 25-restart loop here did not reproduce. docs/driver.md, "Faults", says so.
+    env = dict(ros_env, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    runner = make_runner(tmp_path, env, overrides=[
         f"sim.watchdog_timeout_s={WATCHDOG_S}",
         # the controller's stall reaction short in sim time, within the watchdog (its
         # parameters where the controller has them; an undeclared override is ignored)
@@ -327,3 +333,74 @@ def test_kill_driver_and_emulator(tmp_path, ros_domain, launch):
             emu.kill()
     rows = _writes(*logs)
     assert rows and all(math.isfinite(v) and abs(v) <= LIMIT_V for _, v, _ in rows)
+
+
+def test_driver_rides_through_one_late_daq_answer(tmp_path, ros_domain, launch):
+    """One answer later than the request timeout (the shipped 0.1 s) is ridden through:
+    no fault, the DAC keeps its value (no device-watchdog zero); answers late for longer
+    are a lost link (hasel_driver.link, docs/driver.md "Riding through a late answer")."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
+
+    from hasel_interfaces.msg import OutputStatus, VoltageCommand
+    from hasel_ros import names, qos
+
+    port = _free_port()
+    emu, log = _emulator(tmp_path, port, 0)
+    driver = launch(exe="hasel_driver", name="driver", args=[
+        "--ros-args", "--params-file", str(ROOT / "hasel_driver" / "config" / "driver.yaml"),
+        "-p", f"daq_port:={port}"])
+    driver.wait_for_line("DAQ link up", timeout=30)
+    try:
+        with ros_context(ros_domain) as ctx:
+            node = rclpy.create_node("ride_through", context=ctx)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            pub = node.create_publisher(VoltageCommand, names.VOLTAGE_COMMAND, 10)
+            st: list = []
+            node.create_subscription(OutputStatus, names.OUTPUT_STATUS, st.append,
+                                     qos.OUTPUT_STATUS.sub)
+
+            def stream(seconds, volts=2000.0):
+                end = time.monotonic() + seconds
+                while time.monotonic() < end:
+                    m = VoltageCommand()
+                    m.header.stamp = node.get_clock().now().to_msg()
+                    m.voltage_v = volts
+                    pub.publish(m)
+                    ex.spin_once(timeout_sec=0.005)
+
+            deadline = time.monotonic() + 30
+            while not (st and pub.get_subscription_count() > 0):
+                assert time.monotonic() < deadline, "driver not discovered"
+                ex.spin_once(timeout_sec=0.05)
+            assert call_service(node, ex, Trigger, names.absolute(names.OUTPUT_ARM),
+                                Trigger.Request(), 15.0).success
+            deadline = time.monotonic() + 30
+            while not (_writes(log) and _writes(log)[-1][1] == 2000.0):
+                assert time.monotonic() < deadline, "2 kV never reached the DAC"
+                stream(0.02)
+            t_late = time.monotonic()
+            for _ in range(3):            # three single late answers, 0.4 s apart
+                emu.stdin.write(b"delay 0.03 0.13\n")
+                emu.stdin.flush()
+                stream(0.4)
+            assert driver.poll() is None and st[-1].armed and not st[-1].fault, \
+                st[-1].fault_reason + driver.output()
+            assert "DAQ answer late" in driver.output()
+            after = [(v, s) for t, v, s in _writes(log) if t >= t_late]
+            assert after and all(v == 2000.0 and s == "modbus" for v, s in after), after[:5]
+            # late for a whole second: every retry is late as well -> a lost link
+            emu.stdin.write(b"delay 1.0 0.13\n")
+            emu.stdin.flush()
+            stream(1.5)
+            assert st[-1].fault and "backend" in st[-1].fault_reason
+            node.destroy_node()
+    finally:
+        driver.stop()
+        emu.send_signal(signal.SIGINT)
+        try:
+            emu.wait(15)
+        except subprocess.TimeoutExpired:
+            emu.kill()

@@ -21,6 +21,7 @@
     daq_host: ""                    # "" = host in the DAQ YAML; set your DAQ's address
     daq_port: 0                     # 0 = port in the DAQ YAML (502)
     daq_timeout_s: 0.0              # 0 = timeout_s in the DAQ YAML (0.1 s)
+    link_ride_through_s: 0.15       # a late DAQ answer: resent on a fresh connection within this (< the DAQ's 0.2 s device watchdog)
     reconnect_period_s: 0.5
     exit_hold_s: 0.2                # keep writing 0 V this long before exiting
     frame_id: hasel_rig

@@ -17,6 +17,17 @@ honestly whether 0 V is known to be on the DAC:
   is what the DAC holds;
 * **not confirmed**: neither; the DAC may hold the last non-zero value until the
   DAQ's own watchdog zeroes it (``docs/driver.md``). Exit code 2.
+
+:meth:`DacLink.exchange` is the loop's write + read. A request the DAQ does not answer
+in time (the backend closes that connection: a late answer must never be read as the
+next one's) is **ridden through**: sent again at once on a fresh connection, as long as
+the last acknowledged exchange was *sent* less than ``ride_through_s`` ago. The DAQ
+received that exchange no earlier than it was sent, so a retry sent within
+``ride_through_s`` reaches a DAQ whose device watchdog (0.2 s on the shipped T7 set-up)
+has not yet zeroed the DAC, provided ``ride_through_s`` stays below that watchdog by more
+than the network's transit time: the output never steps back up from a zeroed DAC. A
+refused connection, or a miss beyond ``ride_through_s``, is a lost link (the driver
+faults, as before). ``ride_through_s = 0`` makes every miss a lost link.
 """
 from __future__ import annotations
 
@@ -105,11 +116,27 @@ class DacLink:
     backend : Backend
     reconnect_period_s : float
         Retry period after the link is lost or a connect fails, s.
+    ride_through_s : float
+        A failed exchange is retried on a fresh connection while the last acknowledged
+        one was sent less than this long ago, s (module docstring); 0: never.
+    clock : callable
+        Monotonic time, s (tests pass their own).
     """
 
-    def __init__(self, backend: Backend, reconnect_period_s: float):
+    def __init__(self, backend: Backend, reconnect_period_s: float,
+                 ride_through_s: float = 0.0, clock=time.monotonic):
+        if not 0.0 <= float(ride_through_s) < 1.0:
+            raise ValueError(f"ride_through_s must be in [0, 1) s (below the DAQ's device "
+                             f"watchdog), got {ride_through_s!r}")
         self.backend = backend
         self.reconnect_period_s = float(reconnect_period_s)
+        self.ride_through_s = float(ride_through_s)
+        self.clock = clock
+        #: when the last acknowledged exchange was sent (None: none since the link came up)
+        self.last_ack_sent_s: float | None = None
+        #: requests the DAQ did not answer in time that were ridden through, and the last one's error
+        self.ridden_through = 0
+        self.last_miss = ""
         self.up = False
         #: the last value the DAC acknowledged (None: none yet), V
         self.last_written_v: float | None = None
@@ -126,6 +153,7 @@ class DacLink:
             self.next_reconnect_s = now_s + self.reconnect_period_s
             return str(exc)
         self.up = True
+        self.last_ack_sent_s = None     # a ride-through needs an exchange on this link first
         return None
 
     def reconnect_due(self, now_s: float) -> bool:
@@ -143,6 +171,32 @@ class DacLink:
 
     def read(self):
         return self.backend.read()
+
+    def exchange(self, volts: float):
+        """Write ``volts`` and read a sample, riding through a late answer (module
+        docstring); raises BackendError when the link is lost."""
+        miss: BackendError | None = None
+        while True:
+            sent = self.clock()
+            if miss is not None and not self._may_retry(sent):
+                raise miss               # the retry would be sent too late: a lost link
+            try:
+                self.write(volts)
+                sample = self.backend.read()
+            except BackendError as exc:
+                if not self._may_retry(self.clock()):
+                    raise
+                miss = exc
+                self.ridden_through += 1
+                self.last_miss = str(exc)
+                self.backend.connect()      # refused: a lost link (BackendError out)
+                continue
+            self.last_ack_sent_s = sent
+            return sample
+
+    def _may_retry(self, now_s: float) -> bool:
+        return (self.last_ack_sent_s is not None
+                and now_s - self.last_ack_sent_s < self.ride_through_s)
 
     def drop(self, now_s: float) -> None:
         """The link is lost: close it (quietly) and schedule the retry."""

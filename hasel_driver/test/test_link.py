@@ -101,3 +101,132 @@ def test_link_tracks_acknowledged_and_failed_writes_and_retries():
     dac.fail, dac.up = False, True
     link.last_written_v = 700.0
     assert link.stop(hold_s=0.0, period_s=0.01).written and link.last_written_v == 0.0
+
+
+# ---------------------------------------------------------------- riding through a late answer
+class TimedDaq(Backend):
+    """A DAQ on a simulated clock: each request takes ``latency_s``; the requests whose
+    index is in ``late`` are not answered within ``timeout_s`` (the backend closes the
+    connection, as ModbusDaqBackend does); ``lost`` of those never reached the DAQ. It
+    keeps the device watchdog's view: when the DAQ last received a request, and whether
+    a silence above ``watchdog_s`` zeroed the DAC before a later write."""
+
+    def __init__(self, late=(), lost=(), latency_s=0.001, timeout_s=0.1, watchdog_s=0.2,
+                 refuse=False):
+        self.t, self.n, self.connects = 0.0, 0, 0
+        self.late, self.lost, self.refuse = set(late), set(lost), refuse
+        self.latency_s, self.timeout_s, self.watchdog_s = latency_s, timeout_s, watchdog_s
+        self.last_rx, self.zeroed_then_written, self.dac = 0.0, 0, 0.0
+
+    def connect(self):
+        if self.refuse:
+            raise BackendError("connection refused")
+        self.connects += 1
+        self.t += self.latency_s
+
+    def _request(self, value=None):
+        i, self.n = self.n, self.n + 1
+        if i not in self.lost:
+            if self.t - self.last_rx > self.watchdog_s:      # the device watchdog fired
+                self.dac = 0.0
+                if value:
+                    self.zeroed_then_written += 1            # a step up from a zeroed DAC
+            self.last_rx = self.t
+            if value is not None:
+                self.dac = value
+        if i in self.late:
+            self.t += self.timeout_s
+            raise BackendError("read failed: Modbus Error: No response received")
+        self.t += self.latency_s
+
+    def write_voltage(self, v):
+        self._request(v)
+        return v
+
+    def read(self):
+        self._request()
+        return Sample(0.01, True, self.dac, 0.0, True)
+
+    def close(self):
+        pass
+
+
+def up_link(daq, ride_s=0.15):
+    link = DacLink(daq, reconnect_period_s=0.5, ride_through_s=ride_s, clock=lambda: daq.t)
+    assert link.connect(daq.t) is None
+    return link
+
+
+def test_one_late_answer_is_ridden_through_on_a_fresh_connection():
+    daq = TimedDaq(late={4})                   # the write of the third exchange
+    link = up_link(daq)
+    for _ in range(5):
+        assert link.exchange(2000.0).voltage_v == 2000.0
+    assert link.ridden_through == 1 and "No response" in link.last_miss
+    assert daq.connects == 2                   # the first, and one fresh connection
+    assert link.up and link.unacknowledged_v == 0.0 and link.last_written_v == 2000.0
+
+
+def test_a_second_miss_beyond_the_ride_through_is_a_lost_link():
+    daq = TimedDaq(late={2, 3})                # the retry is late too: 0.2 s without an answer
+    link = up_link(daq)
+    link.exchange(2000.0)
+    with pytest.raises(BackendError, match="No response"):
+        link.exchange(2000.0)
+    assert link.ridden_through == 1 and link.unacknowledged_v == 2000.0
+
+
+def test_a_refused_reconnect_is_a_lost_link():
+    daq = TimedDaq(late={2})
+    link = up_link(daq)
+    link.exchange(1000.0)
+    daq.refuse = True
+    with pytest.raises(BackendError, match="refused"):
+        link.exchange(1000.0)
+
+
+@pytest.mark.parametrize("ride_s, first_miss", [(0.0, 4), (0.15, 0), (0.15, 1)])
+def test_no_ride_through_when_off_or_before_a_first_answer(ride_s, first_miss):
+    # off; or the very first exchange on a link (nothing answered yet to measure from)
+    daq = TimedDaq(late={first_miss})
+    link = up_link(daq, ride_s)
+    with pytest.raises(BackendError):
+        for _ in range(3):
+            link.exchange(500.0)
+    assert link.ridden_through == 0
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan")])
+def test_ride_through_outside_its_range_is_refused(bad):
+    with pytest.raises(ValueError, match="ride_through_s"):
+        DacLink(TimedDaq(), 0.5, ride_through_s=bad)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_ride_through_never_writes_into_a_dac_its_watchdog_zeroed(seed):
+    # random late and lost requests, random latencies up to 20 ms, timeouts 50-150 ms:
+    # whatever the pattern, every exchange that returns was sent while the device
+    # watchdog (0.2 s after the DAQ's last received request) had not fired, so the DAC
+    # never steps back up from a zeroed state; and a miss is ridden through at least once
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    late = set(np.flatnonzero(rng.random(4000) < 0.03).tolist())
+    lost = {i for i in late if rng.random() < 0.5}
+    daq = TimedDaq(late=late, lost=lost, latency_s=float(rng.uniform(0.0005, 0.02)),
+                   timeout_s=float(rng.uniform(0.05, 0.15)))
+    link, ok, faulted = up_link(daq), 0, False
+    while daq.n < 3000:
+        try:   # after a lost link the driver's guard writes 0 V until reset + arm
+            link.exchange(0.0 if faulted else float(rng.uniform(100.0, 9000.0)))
+            ok, faulted = ok + 1, False      # (the operator re-arms at once here)
+        except BackendError:
+            faulted = True
+            link.drop(daq.t)
+            daq.t += 0.5
+            assert link.connect(daq.t) is None    # (the next exchange is a first one)
+    assert daq.zeroed_then_written == 0
+    assert ok > 500
+    # a late write answered within the ride-through: previous exchange (2 requests),
+    # this write's timeout, one more request
+    if 3 * daq.latency_s + daq.timeout_s < 0.15:
+        assert link.ridden_through > 0

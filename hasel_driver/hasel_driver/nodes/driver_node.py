@@ -36,7 +36,8 @@ class DriverNode(OutputStageNode):
         p = declare_table(self, PARAMETERS)
         self.init_output_stage(OutputGuard(guard_config_from(p)), p)  # bad limits: no start
         self.backend = backend if backend is not None else make_backend(p["backend"], p)
-        self.link = DacLink(self.backend, p["reconnect_period_s"])
+        self.link = DacLink(self.backend, p["reconnect_period_s"], p["link_ride_through_s"])
+        self._ridden_logged = 0
         self._armed_at_ns, self._dropped_stale = 0, 0
         self.exit_reason, self._failed = "shutdown", False
         self.pub_meas = self.create_publisher(RigMeasurement, names.MEASUREMENT, qos.MEASUREMENT.pub)
@@ -106,11 +107,16 @@ class DriverNode(OutputStageNode):
                 self._try_connect(now)
             return
         try:
-            self.link.write(out)
-            sample = self.link.read()
+            sample = self.link.exchange(out)
         except BackendError as exc:
             self._link_lost(exc, now)
             return
+        if self.link.ridden_through != self._ridden_logged:
+            self._ridden_logged = self.link.ridden_through
+            self.get_logger().warning(
+                f"DAQ answer late ({self.link.last_miss}); sent again on a new connection "
+                f"within {self.link.ride_through_s * 1e3:g} ms: output held, no fault (total "
+                f"{self._ridden_logged})", throttle_duration_sec=1.0)
         m = RigMeasurement()
         self.stamp_header(m.header)
         m.tip_m, m.tip_valid = float(sample.tip_m), bool(sample.tip_valid)

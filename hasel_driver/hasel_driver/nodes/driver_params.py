@@ -28,6 +28,11 @@ PARAMETERS = {
     "daq_port": (0, "DAQ Modbus TCP port; 0 = port from the DAQ YAML", (0, 65535), True),
     "daq_timeout_s": (0.0, "per-request timeout, s (a timeout counts as link loss); 0 = "
                       "timeout_s from the DAQ YAML", (0.0, 10.0), True),
+    "link_ride_through_s": (0.15, "a DAQ request not answered in time is sent again at once "
+                            "on a fresh connection while the last answered one was sent "
+                            "less than this long ago, s; keep it below the DAQ's device "
+                            "watchdog (0.2 s) minus the network's transit time; 0 = every "
+                            "miss is a lost link (hasel_driver.link)", (0.0, 0.99), True),
     "reconnect_period_s": (0.5, "retry period after the DAQ link is lost, s", (0.01, 60.0),
                            False),
     "exit_hold_s": (0.2, "on exit, keep writing 0 V for this long before closing the link, s",
