@@ -41,6 +41,9 @@ applied voltage (sim) that is non-finite or beyond the limit.
 
 Ends with ``max_time_to_0v_ms`` (over the kills and stops that take the commands
 away from the output: controller, driver, link, the setpoint service's process),
+``max_past_promise_ms`` (the largest time to 0 V minus that fault's design bound, the
+"promise" column: the output's watchdog plus its ramp, or the DAQ's device watchdog;
+issue 29 asks for <= 100 ms),
 ``out_of_limit_writes`` and ``max_bag_tail_lost_s``.
 
     .venv/bin/python benchmarks/fault_injection.py [--rig sim|emulator|both] [--repeats 10]
@@ -763,6 +766,12 @@ def promises(rig: Rig, volts: float) -> dict:
     ramp = volts / float(param(*out_file, "slew_limit_v_per_s"))
     p = {f: f"{(wd + ramp) * 1e3:.0f}" for f in ("kill:controller", "stop:controller",
                                                   "kill:setpoint")}
+    # the controller's stall reaction (docs/control.md, "Safety contract"): the law's last
+    # voltage held for stale_hold_s after the last estimate, then a ramp to 0 V
+    hold_s = float(param("hasel_control", "controller.yaml", "stale_hold_s"))
+    stall_ramp = float(param("hasel_control", "controller.yaml", "stale_ramp_v_per_s"))
+    for f in ("kill:estimator", "stop:estimator"):
+        p[f] = f"{(hold_s + volts / stall_ramp) * 1e3:.0f} (hold + ramp)"
     if rig.kind == "emulator":
         dev = rig.args.device_watchdog_s
         for f in ("kill:driver", "stop:driver", "link_cut", "link_delay"):
@@ -867,6 +876,10 @@ def main() -> int:
         records, glob = run_rig(kind, args, faults, rng, out_dir)
         lines = table(kind, records, glob.get("promise", {}))
         t0v = [r.t_0v_ms for r in records if r.fault in COMMANDER_LOST and r.t_0v_ms is not None]
+        over = [r.t_0v_ms - float(glob["promise"][r.fault].split()[0]) for r in records
+                if r.fault in COMMANDER_LOST and r.t_0v_ms is not None
+                and r.fault in glob.get("promise", {})
+                and glob["promise"][r.fault].split()[0].replace(".", "").isdigit()]
         tails = [r.tail_lost_s for r in records if r.fault == "kill:recorder"
                  and r.tail_lost_s is not None]
         header = (f"rig {kind}: {len(records)} injections of {len(faults)} faults x {args.repeats}, "
@@ -877,6 +890,8 @@ def main() -> int:
         block = [header, *lines,
                  f"[{kind}] max_time_to_0v_ms: {max(t0v):.1f}" if t0v else
                  f"[{kind}] max_time_to_0v_ms: -",
+                 f"[{kind}] max_past_promise_ms: {max(over):.1f}" if over else
+                 f"[{kind}] max_past_promise_ms: -",
                  f"[{kind}] out_of_limit_writes: {glob['out_of_limit_writes']}",
                  f"[{kind}] max_bag_tail_lost_s: {max(tails):.2f}" if tails else
                  f"[{kind}] max_bag_tail_lost_s: -"]
