@@ -27,6 +27,7 @@ from hasel_ros.wire import read_voltage_command
 from .. import schedule as sch
 from ..disturbances import DisturbanceError
 from ..fast_cache import COMPILING_TEXT, fast_path_cached
+from ..sample_clock import SampleClock
 from .sim_lockstep import run_lockstep
 from .sim_messages import TickMessages
 from .sim_params import PARAMETERS, build_rig, sensor_parameters
@@ -52,6 +53,7 @@ class SimNode(OutputStageNode):
         self.msgs = TickMessages(model.n, model.layout.slices, p["frame_id"])
         self._t0_mono = time.monotonic()
         self._due_s: float | None = None   # wall time the running timer tick was due
+        self._sample_clock = SampleClock()
         self._last_cmd_stamp_s, self._cmd_count, self._published = -math.inf, 0, 0
         self._next_status_s = 0.0
         self.finished = threading.Event()   # duration_s reached (paced modes): stop spinning
@@ -106,10 +108,10 @@ class SimNode(OutputStageNode):
         if self.sim_stamps:
             set_stamp(stamp, t_sim)
             return
-        now_ns = self.get_clock().now().nanoseconds
-        if self._due_s is not None:   # a timer tick: when it was due (a DAQ's sample clock)
-            now_ns -= max(0, int((time.monotonic() - self._due_s) * 1e9))
-        stamp.sec, stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        # a timer tick: when it was due (a DAQ's sample clock; hasel_sim.sample_clock)
+        t_ns = self._sample_clock.stamp_ns(self.get_clock().now().nanoseconds,
+                                           time.monotonic(), self._due_s)
+        stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
 
     def _publish_clock(self, t_s: float) -> None:
         c = Clock()
