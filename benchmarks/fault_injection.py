@@ -214,8 +214,11 @@ def project_reader_note(path: Path) -> str:
         ds = read_bag(str(path))
     except Exception as exc:
         return f"{type(exc).__name__}: {str(exc)[:120]}"
-    n = len(getattr(ds, "t_s", []) or [])
-    return f"read {n} samples"
+    t = getattr(ds, "t_s", None)
+    n = 0 if t is None else len(t)
+    note = f"read {n} samples"
+    cut = (getattr(ds, "meta", None) or {}).get("cut")
+    return note + (f" (cut: {str(cut)[:80]})" if cut else "")
 
 
 def _stamp_s(data: bytes) -> float:
