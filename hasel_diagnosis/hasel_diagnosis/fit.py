@@ -22,7 +22,7 @@ from hasel_model import HaselParameters
 
 from .catalogue import CATALOGUE, SignalStage
 from .data import Record
-from .reduced import ReducedSimulator
+from .reduced import JUMP_FRACTION, ReducedSimulator
 
 #: the paper's free set.
 BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
@@ -139,6 +139,9 @@ class CandidateModel:
         #: the full fast path (inertia kept) instead of the quasi-static one: for candidates
         #: whose visible effect is inertial (a tip load's M/b is 10-20 ms, not 0.18 ms).
         self.inertial = bool(getattr(self.cls, "inertial", False))
+        #: the graded step schedule's jump threshold, from the command (the same for
+        #: every parameter set, so that the steps are; reduced.JUMP_FRACTION)
+        self.jump_v = JUMP_FRACTION * max(1.0, float(np.max(np.abs(data.u_native))))
         #: step times replayed by the full fast path (set by :meth:`freeze_steps`).
         self.steps = None
         #: the plant's last run for an output-stage candidate (its base parameters, tip).
@@ -172,7 +175,7 @@ class CandidateModel:
             if self.inertial:
                 y, self._last_steps = sim.run_full(d.t_fit, d.t_native, u, steps=self.steps)
             else:
-                y = sim.run(d.dt_fit_s, u, d.k)
+                y = sim.run(d.dt_fit_s, u, d.k, jump_v=self.jump_v)
             if kind == "output":
                 self._plant_key, self._plant_y = key, y
         if kind == "output":

@@ -329,6 +329,126 @@ def quasistatic_run(u_native, k, dt, fine_intervals, B, E, g_tip, CT, LPT, DLT, 
 
 
 @njit(cache=True)
+def _u_at(u_native, lo, hi, pos):
+    """The input at ``pos`` native samples from the start, linear between the sample
+    midpoints (sample s at s + 0.5), held flat outside [lo + 0.5, hi - 0.5]: the segment
+    [lo, hi) between two jumps, never interpolated across one."""
+    p = pos - 0.5
+    if p <= lo:
+        return u_native[lo]
+    if p >= hi - 1:
+        return u_native[hi - 1]
+    i = int(p)
+    w = p - i
+    return (1.0 - w) * u_native[i] + w * u_native[i + 1]
+
+
+@njit(cache=True)
+def _rk4_qs_t(x, ua, um, ub, h, B, E, g_tip, CT, LPT, DLT, k1, k2, k3, k4, xt, aux):
+    """One RK4 step with the input at the step's start, middle and end."""
+    n = x.shape[1]
+    rhs_quasistatic(x, ua, 0.0, B, E, g_tip, CT, LPT, DLT, k1, aux)
+    for r in range(S):
+        for i in range(n):
+            xt[r, i] = x[r, i] + 0.5 * h * k1[r, i]
+    rhs_quasistatic(xt, um, 0.0, B, E, g_tip, CT, LPT, DLT, k2, aux)
+    for r in range(S):
+        for i in range(n):
+            xt[r, i] = x[r, i] + 0.5 * h * k2[r, i]
+    rhs_quasistatic(xt, um, 0.0, B, E, g_tip, CT, LPT, DLT, k3, aux)
+    for r in range(S):
+        for i in range(n):
+            xt[r, i] = x[r, i] + h * k3[r, i]
+    rhs_quasistatic(xt, ub, 0.0, B, E, g_tip, CT, LPT, DLT, k4, aux)
+    for r in range(S):
+        for i in range(n):
+            x[r, i] += h / 6.0 * (k1[r, i] + 2.0 * k2[r, i] + 2.0 * k3[r, i] + k4[r, i])
+
+
+@njit(cache=True)
+def quasistatic_graded(u_native, k, dt, jump_v, vary_samples, grade, B, E, g_tip, CT, LPT,
+                       DLT, x0, X, counts):
+    """Fixed-step RK4 of :func:`rhs_quasistatic` on steps graded by the input alone.
+
+    Like :func:`quasistatic_run` (X (N, 5, n) receives the states at the grid points of
+    step dt = k native samples), but the sub-steps are chosen from ``u_native`` only, so
+    every parameter set of a fit takes the same steps (smooth in the parameters):
+
+    * a change of the held input larger than ``jump_v`` is a jump (so is a start from
+      rest under a voltage larger than it): no step crosses it, and a step that starts
+      s native samples after it spans at most max(1, s // ``grade``) samples (the step
+      grows as the transient decays: h <= (t - t_jump) / grade), up to the whole grid
+      interval (k);
+    * between jumps the held samples are read as a smooth signal (linear between the
+      samples' midpoints, :func:`_u_at`) at each RK4 stage's time, and a step over which
+      the input changes spans at most ``vary_samples`` samples (a chirp, a slew-limited
+      ramp, a low-pass's output; the force is quadratic in the voltage, so a held mean
+      would be biased).
+
+    ``counts[0]`` receives the number of RK4 steps taken.
+    """
+    N = X.shape[0]
+    n = x0.shape[1]
+    nu = u_native.shape[0]
+    x = x0.copy()
+    for r in range(S):
+        for i in range(n):
+            X[0, r, i] = x[r, i]
+    k1 = np.empty((S, n))
+    k2 = np.empty((S, n))
+    k3 = np.empty((S, n))
+    k4 = np.empty((S, n))
+    xt = np.empty((S, n))
+    aux = np.empty((AUX_ROWS, n))
+    hn = dt / k
+    last_jump = 0 if abs(u_native[0]) > jump_v else -(10 ** 9)
+    seg_lo = 0
+    seg_hi = 0          # end of the current jump-free segment (found lazily)
+    steps = 0
+    for j in range(N - 1):
+        a = j * k
+        end = a + k
+        while a < end:
+            if a > 0 and abs(u_native[a] - u_native[a - 1]) > jump_v:
+                last_jump = a
+            if a >= seg_hi:
+                seg_lo = a
+                seg_hi = a + 1
+                while seg_hi < nu and abs(u_native[seg_hi] - u_native[seg_hi - 1]) <= jump_v:
+                    seg_hi += 1
+            m = max(1, (a - last_jump) // grade)
+            m = min(m, end - a, seg_hi - a)
+            varied = False
+            for s in range(a + 1, a + m):
+                if u_native[s] != u_native[s - 1]:
+                    varied = True
+                    break
+            if not varied:
+                # a change at either end also varies the interpolated input
+                if a > seg_lo and u_native[a] != u_native[a - 1]:
+                    varied = True
+                elif a + m < seg_hi and u_native[a + m] != u_native[a + m - 1]:
+                    varied = True
+            if varied:
+                m = min(m, vary_samples)
+                ua = _u_at(u_native, seg_lo, seg_hi, float(a))
+                um = _u_at(u_native, seg_lo, seg_hi, a + 0.5 * m)
+                ub = _u_at(u_native, seg_lo, seg_hi, float(a + m))
+            else:
+                ua = u_native[a]
+                um = ua
+                ub = ua
+            _rk4_qs_t(x, ua, um, ub, m * hn, B, E, g_tip, CT, LPT, DLT, k1, k2, k3, k4, xt,
+                      aux)
+            steps += 1
+            a += m
+        for r in range(S):
+            for i in range(n):
+                X[j + 1, r, i] = x[r, i]
+    counts[0] = steps
+
+
+@njit(cache=True)
 def tip(theta_row, link):
     """h = sum_k l_k sin(phi_k), phi_k = theta_1 + ... + theta_k."""
     acc = 0.0
