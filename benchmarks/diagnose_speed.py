@@ -171,6 +171,9 @@ def run_timing(args) -> int:
                   f"workers {tm['workers']}")
             print(f"  timing_s: baseline {base:.1f} s, candidates_sum {tm['candidates_sum']:.1f} s "
                   f"(over {len(s['candidates'])} candidates), total in run {tm['total']:.1f} s")
+            if "candidates_wall" in tm:
+                print(f"  phases (wall): candidate fits {tm['candidates_wall']:.1f} s, "
+                      f"baseline refits + polish {tm['refits_polish']:.1f} s")
             print(f"  ratio diagnosis / baseline fit (same run): {wall / max(base, 1e-9):.2f}")
             out[key] = wall
             print(f"  load average now: {os.getloadavg()[0]:.2f}")

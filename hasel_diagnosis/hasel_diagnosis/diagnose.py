@@ -13,7 +13,7 @@ from hasel_model import HaselParameters
 from .catalogue import CATALOGUE
 from .data import Record
 from .experiments import EXPERIMENTS, experiment_for
-from .fit import BASE_FREE, fit, fit_candidate, prepare
+from .fit import BASE_FREE, best_of_starts, fit, fit_candidate_from, prepare
 from .rank import BASE_COMPETITOR, rank, settle
 from .residuals import describe_structure, diagnose_residual
 
@@ -27,8 +27,11 @@ from .residuals import describe_structure, diagnose_residual
 CIRCUIT_FREE = ("R", "r_L")
 CIRCUIT_SPAN = 1.2
 #: relative cost of a candidate's fit (measured on 60 s records, docs/diagnosis.md).
-COST_RANK = {"slew_limit": 9, "amplifier_bandwidth": 8, "retention": 7, "creep": 6, "friction": 5,
-             "tip_load": 5, "leakage": 4}
+#: With the graded step schedule (issue 28) the tip load's inertial path is the dearest by
+#: far (23 of 66 CPU s on a 60 s rich record; friction, creep, retention 7 each,
+#: amplifier bandwidth, leakage, slew limit 3-4, the sensor stages 2.5-3).
+COST_RANK = {"tip_load": 10, "friction": 7, "creep": 7, "retention": 7,
+             "amplifier_bandwidth": 4, "leakage": 4, "slew_limit": 3}
 #: at most this many plausible candidates lend their base parameters to a baseline refit.
 MAX_REFITS = 3
 #: the two leading candidates are polished with this many more evaluations before the
@@ -68,9 +71,10 @@ def join_validation(record: Record, validation: list, gap_s: float = 30.0) -> tu
 
 
 def _fit_one(args):
-    data, baseline, name, free, nominal = args
+    """One candidate's fit from one start (fit.fit_candidate_from)."""
+    data, held, name, free = args
     t0 = time.perf_counter()
-    res = fit_candidate(data, baseline, name, free=free, nominal=nominal)
+    res = fit_candidate_from(data, held, name, free=free)
     return name, res, time.perf_counter() - t0
 
 
@@ -129,24 +133,30 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                     base.y_sim[data.val], noise_rms_m=sigma)
     results, times = {}, {}
+    t_cands0 = time.perf_counter()
     skipped = bool(diag_before["whiteness"]["white"]) and not fit_when_white
     if skipped:
         say("the baseline's residual is white: no candidate can be named, none is fitted")
     else:
         say(f"fitting {len(names)} candidates on {workers} worker(s)")
-    # the dearest fits first, so that the two workers finish together
+    # fit.fit_candidate's two starts (the fitted baseline, the nominal parameters) as
+    # separate jobs, the dearest first, so that the two workers finish together
     order = sorted(names, key=lambda nme: -COST_RANK.get(nme, 0))
-    jobs: list[tuple] = [] if skipped else [(data, base, nme, free, P0) for nme in order]
+    jobs: list[tuple] = [] if skipped else [(data, held, nme, free) for nme in order
+                                            for held in (base.base, P0)]
+    per_start: dict = {nme: [] for nme in order}
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            for nme, res, dt in ex.map(_fit_one, jobs):
-                results[nme], times[nme] = res, dt
-                say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
+            done = list(ex.map(_fit_one, jobs))
     else:
-        for job in jobs:
-            nme, res, dt = _fit_one(job)
-            results[nme], times[nme] = res, dt
-            say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
+        done = [_fit_one(job) for job in jobs]
+    for nme, res, dt in done:
+        per_start[nme].append(res)
+        times[nme] = times.get(nme, 0.0) + dt
+    for nme in ([] if skipped else order):
+        results[nme] = best_of_starts(nme, per_start[nme])
+        say(f"  {nme}: validation fit {results[nme].fit_validation_pct:.2f} %")
+    t_candidates_end = time.perf_counter()
     white_before = diag_before["whiteness"]["white"]
     first_base_pct = base.fit_validation_pct
     # the validation fit of a model whose only error is the sensor noise
@@ -269,6 +279,8 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         "compared_candidate": best,
         "baseline_refits": refits,
         "timing_s": {"baseline": t_base, "total": time.perf_counter() - t_start,
+                     "candidates_wall": t_candidates_end - t_cands0,
+                     "refits_polish": time.perf_counter() - t_candidates_end,
                      "candidates_sum": float(sum(times.values())), "workers": workers},
     }
     return {"summary": summary, "data": data, "baseline": base, "results": results,

@@ -348,18 +348,31 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
     # nominal start, whose polish alone finds the leakage: 99.76 against 98.04 %,
     # docs/diagnosis.md "Polish from both starts". Choosing by the grid scan alone lost a
     # retention draw.)
-    done = []
-    for base in starts:
-        sc = _grid_scan(data, base, candidate)
-        if sc is None:
-            continue
-        st1 = fit(data, base, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
-        done.append((base, st1))
+    return best_of_starts(candidate, [fit_candidate_from(data, base, candidate, free, stage1_nfev,
+                                                        stage2_nfev) for base in starts])
+
+
+def fit_candidate_from(data: FitData, held: HaselParameters, candidate: str, free=BASE_FREE,
+                       stage1_nfev: int = 10, stage2_nfev: int = 6
+                       ) -> FitResult[HaselParameters] | None:
+    """Steps 1-3 of :func:`fit_candidate` from one start (the base parameters ``held``):
+    None when no point of the starting grid simulates. The starts are independent, so a
+    diagnosis runs them as separate jobs (two workers share a dear candidate's fit)."""
+    sc = _grid_scan(data, held, candidate)
+    if sc is None:
+        return None
+    st1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
+    return _joint(data, held, st1, candidate, free, stage2_nfev)
+
+
+def best_of_starts(candidate: str, polished: list) -> FitResult[HaselParameters]:
+    """The polished fit of lowest estimation error among the starts' (None: a start whose
+    grid did not simulate), with the evaluations of all starts counted."""
+    done = [r for r in polished if r is not None]
     if not done:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
-    polished = [_joint(data, held, stage1, candidate, free, stage2_nfev) for held, stage1 in done]
-    best = min(polished, key=lambda r: r.sse_est)
-    best.nfev = sum(r.nfev for r in polished)
+    best = min(done, key=lambda r: r.sse_est)
+    best.nfev = sum(r.nfev for r in done)
     return best
 
 
