@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 
@@ -124,7 +124,11 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     say("fitting the baseline")
     t0 = time.perf_counter()
     if refit_baseline:
-        base = fit(data, P0, None, free=free, max_nfev=40)
+        # its finite-difference columns on ``workers`` threads (the kernel drops the GIL):
+        # nothing else runs while the baseline is fitted
+        with ThreadPoolExecutor(max_workers=workers) as threads:
+            base = fit(data, P0, None, free=free, max_nfev=40,
+                       workers=threads.map if workers > 1 else None)
     else:
         base = fit(data, P0, None, free=free, max_nfev=1)
     t_base = time.perf_counter() - t0
@@ -173,8 +177,18 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     extra = tuple(f for f in CIRCUIT_FREE if f not in free)
     competitor = None
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    # The candidate fits end after a 6-evaluation joint polish (the 60 s budget of a
+    # whole diagnosis): enough to rank, not to judge the winner's leftover residual
+    # (rule 5). The two leaders, winner and runner-up alike, go on from where they
+    # stopped, so that their separation (rule 4) is measured between equals. The ranking
+    # orders the candidates by their own validation error, whatever the baseline, so the
+    # leaders are known now: their polish runs on the workers alongside the baseline
+    # refits (issue 28), from the same unpolished fits as it would after them.
+    lead = [] if skipped else [nme for nme in decision["ranking"][:POLISHED] if nme in results]
+    polish_jobs = [(data, results[nme], free, POLISH_NFEV) for nme in lead]
+    polish_futures: list = []
     try:
-        for _ in range(2 if refit_baseline else 0):
+        for round_ in range(2 if refit_baseline else 0):
             todo = [nme for nme in decision["plausible"][:MAX_REFITS] if nme not in tried]
             if not todo:
                 break
@@ -184,7 +198,13 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
             if competitor is None and extra:
                 jobs.append((data, P0, {f: results[todo[0]].params[f] for f in free},
                              tuple(free) + extra, 12))
-            fits = list(pool.map(_refit, jobs)) if pool else [_refit(j) for j in jobs]
+            if pool:
+                futures = [pool.submit(_refit, j) for j in jobs]
+                if round_ == 0:   # the first round's refits first, then the polish behind
+                    polish_futures = [pool.submit(_polish, j) for j in polish_jobs]
+                fits = [f.result() for f in futures]
+            else:
+                fits = [_refit(j) for j in jobs]
             if competitor is None and extra:
                 competitor = fits.pop()
             improved = False
@@ -200,14 +220,11 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
                                             base.y_sim[data.val], noise_rms_m=sigma)
             white_before = diag_before["whiteness"]["white"]
             decision = rank(base, results, white_before, noise_floor_pct=floor)
-        # The candidate fits end after a 6-evaluation joint polish (the 60 s budget of a
-        # whole diagnosis): enough to rank, not to judge the winner's leftover residual
-        # (rule 5). The two leaders, winner and runner-up alike, go on from where they
-        # stopped, so that their separation (rule 4) is measured between equals.
-        lead = [nme for nme in decision["ranking"][:POLISHED] if nme in results]
-        if lead and not skipped:
-            jobs = [(data, results[nme], free, POLISH_NFEV) for nme in lead]
-            polished = list(pool.map(_polish, jobs)) if pool else [_polish(j) for j in jobs]
+        if lead:
+            if pool and not polish_futures:
+                polish_futures = [pool.submit(_polish, j) for j in polish_jobs]
+            polished = ([f.result() for f in polish_futures] if pool else
+                        [_polish(j) for j in polish_jobs])
             for nme, res in zip(lead, polished, strict=True):
                 if res is not results[nme]:
                     say(f"  {nme} polished: validation fit {res.fit_validation_pct:.2f} %")

@@ -11,6 +11,7 @@ Levenberg-Marquardt-like with bounds) on log-parameters.
 """
 from __future__ import annotations
 
+import inspect
 import itertools
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
@@ -24,6 +25,8 @@ from .catalogue import CATALOGUE, SignalStage
 from .data import Record
 from .reduced import JUMP_FRACTION, ReducedSimulator
 
+#: least_squares takes ``workers`` (SciPy >= 1.16); older SciPy evaluates serially
+_LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters
 #: the paper's free set.
 BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
 #: relative bounds of the base parameters around their start (log-space box).
@@ -201,7 +204,7 @@ def _aic_bic(sse, n, k):
 def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         start: dict | None = None, free=BASE_FREE, max_nfev: int = 15,
         n_starts: int = 1, start_ext: dict | None = None,
-        spans: dict | None = None) -> FitResult[HaselParameters]:
+        spans: dict | None = None, workers=None) -> FitResult[HaselParameters]:
     """Fit the free base parameters (and the candidate's) on the estimation part.
 
     Parameters
@@ -216,8 +219,15 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
     spans : dict, optional
         ``{name: factor}``: that base parameter stays within [start / factor, start * factor]
         (default BASE_SPAN).
+    workers : map-like, optional
+        Evaluates the finite-difference columns (least_squares' ``workers``), e.g. a
+        ThreadPoolExecutor's map: the quasi-static kernel runs without the GIL. Only for a
+        model without a signal stage or inertial path (they keep per-model caches).
     """
     model = CandidateModel(data, base, candidate, free)
+    if workers is not None and (model.cls is not None and (model.cls.kind != "ph"
+                                                           or model.inertial)):
+        raise ValueError(f"{candidate}: workers only for a plant without stages or inertia")
     start = dict(start or {})
     x_base = np.array([float(start.get(f, base.values[f][0])) for f in model.free_base])
     span = np.array([float((spans or {}).get(f, BASE_SPAN)) for f in model.free_base])
@@ -265,8 +275,9 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         z0 = to_z(np.concatenate([x_base, np.asarray(st, float)]))
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
         model.freeze_steps(from_z(z0))
+        kw = {} if workers is None or not _LSQ_WORKERS else {"workers": workers}
         sol = least_squares(resid, z0, bounds=(lo, hi), method="trf", x_scale=1.0,
-                            diff_step=1e-4, xtol=1e-5, ftol=1e-5, max_nfev=max_nfev)
+                            diff_step=1e-4, xtol=1e-5, ftol=1e-5, max_nfev=max_nfev, **kw)
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol

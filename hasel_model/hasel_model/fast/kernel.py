@@ -365,7 +365,7 @@ def _rk4_qs_t(x, ua, um, ub, h, B, E, g_tip, CT, LPT, DLT, k1, k2, k3, k4, xt, a
             x[r, i] += h / 6.0 * (k1[r, i] + 2.0 * k2[r, i] + 2.0 * k3[r, i] + k4[r, i])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def quasistatic_graded(u_native, k, dt, jump_v, vary_samples, grade, B, E, g_tip, CT, LPT,
                        DLT, x0, X, counts):
     """Fixed-step RK4 of :func:`rhs_quasistatic` on steps graded by the input alone.
@@ -385,7 +385,9 @@ def quasistatic_graded(u_native, k, dt, jump_v, vary_samples, grade, B, E, g_tip
       ramp, a low-pass's output; the force is quadratic in the voltage, so a held mean
       would be biased).
 
-    ``counts[0]`` receives the number of RK4 steps taken.
+    ``counts[0]`` receives the number of RK4 steps taken. It runs without the GIL, so
+    threads may run several at once (the diagnosis' baseline fit: its finite-difference
+    columns on two threads).
     """
     N = X.shape[0]
     n = x0.shape[1]
