@@ -136,7 +136,8 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     u_val = np.append(u_val, u_val[-1])[: data.t_fit.size][data.val]
     diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                     base.y_sim[data.val], noise_rms_m=sigma)
-    results, times = {}, {}
+    results: dict = {}
+    times: dict[str, float] = {}
     t_cands0 = time.perf_counter()
     skipped = bool(diag_before["whiteness"]["white"]) and not fit_when_white
     if skipped:
