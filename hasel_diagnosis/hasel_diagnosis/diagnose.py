@@ -13,7 +13,7 @@ from hasel_model import HaselParameters
 from .catalogue import CATALOGUE
 from .data import Record
 from .experiments import EXPERIMENTS, experiment_for
-from .fit import BASE_FREE, best_of_starts, fit, fit_candidate_from, prepare
+from .fit import BASE_FREE, best_of_starts, fit, fit_candidate_from, prepare, thread_safe
 from .rank import BASE_COMPETITOR, rank, settle
 from .residuals import describe_structure, diagnose_residual
 
@@ -70,27 +70,49 @@ def join_validation(record: Record, validation: list, gap_s: float = 30.0) -> tu
     return np.concatenate(t), np.concatenate(u), np.concatenate(y), val_start
 
 
+class _Columns:
+    """A job's finite-difference columns on ``threads`` threads (when > 1 and the model is
+    fit.thread_safe): on two workers, a job that runs while the other worker idles (the
+    end of a phase) uses both cores. The fits are the same on any number of threads."""
+
+    def __init__(self, threads: int, candidate: str | None):
+        self.ex = (ThreadPoolExecutor(max_workers=threads)
+                   if threads > 1 and thread_safe(candidate) else None)
+
+    def __enter__(self):
+        return self.ex.map if self.ex else None
+
+    def __exit__(self, *exc):
+        if self.ex:
+            self.ex.shutdown()
+
+
 def _fit_one(args):
     """One candidate's fit from one start (fit.fit_candidate_from)."""
-    data, held, name, free = args
+    data, held, name, free, threads = args
     t0 = time.perf_counter()
-    res = fit_candidate_from(data, held, name, free=free)
+    with _Columns(threads, name) as cols:
+        res = fit_candidate_from(data, held, name, free=free, workers=cols)
     return name, res, time.perf_counter() - t0
 
 
 def _polish(args):
     """A longer joint fit of one candidate from its own fitted parameters."""
-    data, res, free, nfev = args
+    data, res, free, nfev, threads = args
     ext = {k: v for k, v in res.params.items() if "." in k}
-    out = fit(data, res.base, res.candidate, start={}, free=free, max_nfev=nfev, start_ext=ext)
+    with _Columns(threads, res.candidate) as cols:
+        out = fit(data, res.base, res.candidate, start={}, free=free, max_nfev=nfev,
+                  start_ext=ext, workers=cols)
     out.nfev += res.nfev
     return out if out.sse_est < res.sse_est else res
 
 
 def _refit(args):
-    data, P0, start, free, nfev = args
+    data, P0, start, free, nfev, threads = args
     spans = {f: CIRCUIT_SPAN for f in CIRCUIT_FREE if f in free and f not in start}
-    return fit(data, P0, None, start=start, free=free, max_nfev=nfev, spans=spans)
+    with _Columns(threads, None) as cols:
+        return fit(data, P0, None, start=start, free=free, max_nfev=nfev, spans=spans,
+                   workers=cols)
 
 
 def run(record: Record, baseline_params: HaselParameters | None = None, validation=(),
@@ -126,9 +148,9 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     if refit_baseline:
         # its finite-difference columns on ``workers`` threads (the kernel drops the GIL):
         # nothing else runs while the baseline is fitted
-        with ThreadPoolExecutor(max_workers=workers) as threads:
+        with ThreadPoolExecutor(max_workers=workers) as columns:
             base = fit(data, P0, None, free=free, max_nfev=40,
-                       workers=threads.map if workers > 1 else None)
+                       workers=columns.map if workers > 1 else None)
     else:
         base = fit(data, P0, None, free=free, max_nfev=1)
     t_base = time.perf_counter() - t0
@@ -147,7 +169,8 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     # fit.fit_candidate's two starts (the fitted baseline, the nominal parameters) as
     # separate jobs, the dearest first, so that the two workers finish together
     order = sorted(names, key=lambda nme: -COST_RANK.get(nme, 0))
-    jobs: list[tuple] = [] if skipped else [(data, held, nme, free) for nme in order
+    threads = 2 if workers > 1 else 1       # see _Columns
+    jobs: list[tuple] = [] if skipped else [(data, held, nme, free, threads) for nme in order
                                             for held in (base.base, P0)]
     per_start: dict = {nme: [] for nme in order}
     if workers > 1 and len(jobs) > 1:
@@ -186,7 +209,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     # leaders are known now: their polish runs on the workers alongside the baseline
     # refits (issue 28), from the same unpolished fits as it would after them.
     lead = [] if skipped else [nme for nme in decision["ranking"][:POLISHED] if nme in results]
-    polish_jobs = [(data, results[nme], free, POLISH_NFEV) for nme in lead]
+    polish_jobs = [(data, results[nme], free, POLISH_NFEV, threads) for nme in lead]
     polish_futures: list = []
     try:
         for round_ in range(2 if refit_baseline else 0):
@@ -194,11 +217,12 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
             if not todo:
                 break
             tried.update(todo)
-            jobs = [(data, P0, {f: results[nme].params[f] for f in free}, free, 20) for nme in todo]
+            jobs = [(data, P0, {f: results[nme].params[f] for f in free}, free, 20, threads)
+                    for nme in todo]
             # rule 6's competitor from the leading candidate's base parameters, alongside
             if competitor is None and extra:
                 jobs.append((data, P0, {f: results[todo[0]].params[f] for f in free},
-                             tuple(free) + extra, 12))
+                             tuple(free) + extra, 12, threads))
             if pool:
                 futures = [pool.submit(_refit, j) for j in jobs]
                 if round_ == 0:   # the first round's refits first, then the polish behind
@@ -235,7 +259,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         if decision["cause"] and extra and refit_baseline:
             if competitor is None:
                 competitor = _refit((data, P0, {f: results[decision["cause"]].params[f]
-                                                for f in free}, tuple(free) + extra, 12))
+                                                for f in free}, tuple(free) + extra, 12, threads))
             decision = rank(base, results, white_before, noise_floor_pct=floor,
                             competitor=competitor)
     finally:

@@ -196,6 +196,17 @@ class CandidateModel:
             self.steps = self._last_steps
 
 
+def thread_safe(candidate: str | None) -> bool:
+    """Whether a fit of ``candidate`` may evaluate its finite-difference columns on threads:
+    the baseline and the PH elements on the quasi-static path (a signal stage's model keeps
+    its plant's last run, the inertial path its step times; the kernel they run holds the
+    GIL anyway)."""
+    if candidate is None:
+        return True
+    cls = CATALOGUE[candidate]
+    return cls.kind == "ph" and not getattr(cls, "inertial", False)
+
+
 def _aic_bic(sse, n, k):
     s = max(sse / n, 1e-300)
     return float(n * np.log(s) + 2 * k), float(n * np.log(s) + k * np.log(n))
@@ -225,8 +236,7 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         model without a signal stage or inertial path (they keep per-model caches).
     """
     model = CandidateModel(data, base, candidate, free)
-    if workers is not None and (model.cls is not None and (model.cls.kind != "ph"
-                                                           or model.inertial)):
+    if workers is not None and not thread_safe(candidate):
         raise ValueError(f"{candidate}: workers only for a plant without stages or inertia")
     start = dict(start or {})
     x_base = np.array([float(start.get(f, base.values[f][0])) for f in model.free_base])
@@ -364,16 +374,18 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
 
 
 def fit_candidate_from(data: FitData, held: HaselParameters, candidate: str, free=BASE_FREE,
-                       stage1_nfev: int = 10, stage2_nfev: int = 6
+                       stage1_nfev: int = 10, stage2_nfev: int = 6, workers=None
                        ) -> FitResult[HaselParameters] | None:
     """Steps 1-3 of :func:`fit_candidate` from one start (the base parameters ``held``):
     None when no point of the starting grid simulates. The starts are independent, so a
-    diagnosis runs them as separate jobs (two workers share a dear candidate's fit)."""
+    diagnosis runs them as separate jobs (two workers share a dear candidate's fit).
+    ``workers``: see :func:`fit` (only where :func:`thread_safe`)."""
     sc = _grid_scan(data, held, candidate)
     if sc is None:
         return None
-    st1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
-    return _joint(data, held, st1, candidate, free, stage2_nfev)
+    st1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0],
+              workers=workers)
+    return _joint(data, held, st1, candidate, free, stage2_nfev, workers)
 
 
 def best_of_starts(candidate: str, polished: list) -> FitResult[HaselParameters]:
@@ -387,12 +399,12 @@ def best_of_starts(candidate: str, polished: list) -> FitResult[HaselParameters]
     return best
 
 
-def _joint(data, held, stage1, candidate, free, stage2_nfev):
+def _joint(data, held, stage1, candidate, free, stage2_nfev, workers=None):
     """Step 3 from one start: the joint polish, or stage 1 when the polish is no better."""
     nfev = stage1.nfev
     ext = {k: v for k, v in stage1.params.items() if "." in k}
     res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev,
-              start_ext=within_grid(candidate, ext))
+              start_ext=within_grid(candidate, ext), workers=workers)
     res.nfev += nfev
     if stage1.sse_est < res.sse_est:  # the joint polish never makes it worse
         stage1.k_params = res.k_params
