@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
   <exec_depend>hasel_ros</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>  <!-- its status on diagnostics -->
   <exec_depend>hasel_control</exec_depend>
   <exec_depend>hasel_estimation</exec_depend>
   <exec_depend>hasel_sim</exec_depend>

@@ -12,6 +12,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
   <exec_depend>hasel_ros</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>  <!-- its status on diagnostics -->
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pymodbus</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
   <exec_depend>hasel_ros</exec_depend>  <!-- the graph contract: names, QoS, parameters, spin -->
+  <exec_depend>diagnostic_msgs</exec_depend>  <!-- its status on diagnostics -->
   <exec_depend>hasel_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>  <!-- diagnostics: every node's status -->
   <exec_depend>hasel_interfaces</exec_depend>
   <exec_depend>hasel_model</exec_depend>  <!-- model_params.load_parameters -->
   <exec_depend>python3-numpy</exec_depend>

@@ -13,6 +13,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>hasel_interfaces</exec_depend>
   <exec_depend>hasel_ros</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>  <!-- its status on diagnostics -->
   <exec_depend>hasel_model</exec_depend>
   <exec_depend>hasel_driver</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -101,6 +101,11 @@ class Estimate:
         The divergence test failed at this sample.
     full_covariance : ndarray (nz, nz)
         The filter's whole covariance (state, then d_u when estimated).
+    innovation_m : float
+        Tip innovation y - h(x_k|k-1) of this sample, accepted or not, m (NaN: no tip).
+    normalized_innovation : float
+        The innovation over its predicted standard deviation sqrt(S), sign kept
+        (N(0, 1) and white when the model is right: :mod:`.monitor`; NaN: no tip).
     """
 
     time_s: float
@@ -116,6 +121,8 @@ class Estimate:
     status: str
     diverged: bool
     full_covariance: np.ndarray
+    innovation_m: float = float("nan")
+    normalized_innovation: float = float("nan")
 
 
 class HaselEKF:
@@ -616,7 +623,7 @@ class HaselEKF:
             flags |= self.predict(U, steps)
         self.voltage_v = U
         self.time_s = t
-        nis = float("nan")
+        nis = innov = float("nan")
         h = _finite_or_none(tip_m)
         if tip_valid and h is not None:
             if self.compiled:
@@ -681,9 +688,12 @@ class HaselEKF:
             self._restart(h if h is not None else 0.0, U, t)
             flags.add("diverged")
             diverged = True
-        self.last = self._estimate(t, U, nis, flags, diverged)
+        self.last = est = self._estimate(t, U, nis, flags, diverged)
+        est.innovation_m = float(innov)
+        if nis >= 0.0:      # NaN (no tip) fails the test and stays NaN
+            est.normalized_innovation = math.copysign(math.sqrt(nis), innov)
         self._last_sample = sample
-        return self.last
+        return est
 
     def _check_divergence(self, tip_m, U, t) -> bool:
         cfg = self.cfg

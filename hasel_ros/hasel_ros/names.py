@@ -18,7 +18,7 @@ from __future__ import annotations
 
 __all__ = [
     "MEASUREMENT", "VOLTAGE_COMMAND", "STATE_ESTIMATE", "GROUND_TRUTH", "CONTROLLER_STATUS",
-    "OUTPUT_STATUS", "DISTURBANCE", "RECORDER_READY", "CLOCK",
+    "OUTPUT_STATUS", "DISTURBANCE", "RECORDER_READY", "DIAGNOSTICS", "CLOCK",
     "OUTPUT_ARM", "OUTPUT_ESTOP", "OUTPUT_RESET", "SET_TIP_POSITION",
     "TOPIC_TYPES", "SERVICE_TYPES", "READY_TYPE", "DEFAULT_TOPICS", "DEFAULT_RECORDED",
     "absolute", "resolve_topics",
@@ -41,6 +41,10 @@ OUTPUT_STATUS = "hasel/output/status"
 DISTURBANCE = "hasel/sim/disturbance"
 #: std_msgs/Bool, transient local: the recorder's ready flag (the lock-step startup gate)
 RECORDER_READY = "hasel/recorder/ready"
+#: diagnostic_msgs/DiagnosticArray: every node's status, about once a second
+#: (hasel_ros.diagnostics). Relative, so a namespaced rig has its own; in the default
+#: namespace it is the ROS convention's /diagnostics (rqt_robot_monitor, Foxglove).
+DIAGNOSTICS = "diagnostics"
 #: rosgraph_msgs/Clock: absolute (module docstring)
 CLOCK = "/clock"
 
@@ -59,6 +63,7 @@ TOPIC_TYPES = {
     CONTROLLER_STATUS: "hasel_interfaces/msg/ControllerStatus",
     OUTPUT_STATUS: "hasel_interfaces/msg/OutputStatus",
     DISTURBANCE: "hasel_interfaces/msg/Disturbance",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CLOCK: "rosgraph_msgs/msg/Clock",
 }
 #: The type of every ready flag (:data:`RECORDER_READY`); not a recorded graph topic.

@@ -14,7 +14,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from . import names
 
 __all__ = ["QosPair", "MEASUREMENT", "VOLTAGE_COMMAND", "STATE_ESTIMATE", "GROUND_TRUTH",
-           "CONTROLLER_STATUS", "OUTPUT_STATUS", "DISTURBANCE", "CLOCK", "READY", "PAIRS",
+           "CONTROLLER_STATUS", "OUTPUT_STATUS", "DISTURBANCE", "DIAGNOSTICS", "CLOCK", "READY",
+           "PAIRS",
            "recorder_qos"]
 
 
@@ -72,6 +73,10 @@ OUTPUT_STATUS = QosPair(pub=_reliable(10, DurabilityPolicy.TRANSIENT_LOCAL),
                         sub=_reliable(10, DurabilityPolicy.TRANSIENT_LOCAL))
 #: Disturbances: reliable, depth 10.
 DISTURBANCE = QosPair(pub=_reliable(10), sub=_reliable(10))
+#: Diagnostics (about 1 Hz per node): reliable, volatile, depth 10 on both ends, as
+#: ROS's diagnostic_updater publishes them; a reliable publisher also serves the
+#: best-effort subscribers of monitors (rqt_robot_monitor, Foxglove).
+DIAGNOSTICS = QosPair(pub=_reliable(10), sub=_reliable(10))
 #: /clock: reliable, depth 10.
 CLOCK = QosPair(pub=_reliable(10), sub=_reliable(10))
 #: Ready flags: reliable, transient local, keep-last 1 (a late subscriber gets the
@@ -88,6 +93,7 @@ PAIRS = {
     names.CONTROLLER_STATUS: CONTROLLER_STATUS,
     names.OUTPUT_STATUS: OUTPUT_STATUS,
     names.DISTURBANCE: DISTURBANCE,
+    names.DIAGNOSTICS: DIAGNOSTICS,
     names.CLOCK: CLOCK,
     names.RECORDER_READY: READY,
 }

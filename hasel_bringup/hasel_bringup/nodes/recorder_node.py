@@ -12,7 +12,8 @@ lock-step sim (``require_publishers``, ``ready_topic``) and the output lines::
     recorder: COUNTS {"<topic>": <messages>, ...}
     recorder: WRITE_FAILED <ENOSPC|EFBIG|...>: ...   (once, when the disk stops the bag)
 
-are described in docs/graph.md ("hasel_recorder"). What a kill or a full disk loses
+are described in docs/graph.md ("hasel_recorder"); its status goes to ``diagnostics``
+(:mod:`.recorder_diagnostics`). What a kill or a full disk loses
 (at most the last ``chunk_period_s`` of messages): docs/identification.md ("Cut and
 damaged records").
 
@@ -34,11 +35,13 @@ from std_msgs.msg import Bool
 
 from hasel_ros import names, qos
 from hasel_ros.companion import make_companion
+from hasel_ros.diagnostics import DiagnosticsPublisher, RateMeter
 from hasel_ros.params import declare_table
 from hasel_ros.spin import run
 
 from ..bag_writer import BagWriter
 from ..sequence_gaps import SequenceGaps
+from .recorder_diagnostics import recorder_report
 from .recorder_params import PARAMETERS
 
 
@@ -98,6 +101,9 @@ class RecorderNode(Node):
         if self.p["report_period_s"] > 0:
             self.create_timer(self.p["report_period_s"], self._report, clock=wall)
         self.gaps = SequenceGaps(topics)       # batched mode: losses per topic
+        rate = RateMeter()
+        self.diagnostics = DiagnosticsPublisher(self, lambda: [recorder_report(
+            self.writer, self.gaps, self.unmatched(), rate, self.batched)])
         if self.batched:
             self.create_timer(self.p["take_period_s"], self.take_waiting, clock=wall)
         self.get_logger().info(

@@ -1,22 +1,19 @@
 """hasel_controller node: IDA-PBC + integral action on state estimates.
 
 Subscribes ``hasel/state_estimate`` and ``hasel/output/status``; publishes
-``hasel/voltage_command`` and ``hasel/controller/status``; serves
+``hasel/voltage_command``, ``hasel/controller/status`` and, about once a second,
+``diagnostics`` (:class:`.controller_messages.ControllerDiagnostics`); serves
 ``hasel/controller/set_tip_position`` (:mod:`hasel_ros.names`). The law is
 :class:`hasel_control.IdaPbcController`; modes, staleness, dt and decimation are
 :class:`hasel_control.supervisor.Supervisor`. On exit it commands 0 V.
 
-Two nodes, two threads (the EventsExecutor is single-threaded; the setpoint
-service's equilibrium takes 50-400 ms, longer than the output's watchdog): this
-node (``hasel_controller`` or its ``__node:=`` name) holds the parameters, the
-setpoint service, the output-status subscription and the publishers, spun by a
-SingleThreadedExecutor in a background thread; the loop's callbacks (estimates,
-timer) sit on ``<name>_loop`` (:mod:`hasel_ros.companion`), spun by the
-``HASEL_EXECUTOR`` executor.
-
-Run::
-
-    hasel_controller --ros-args --params-file hasel_control/config/controller.yaml
+Two nodes, two threads (the EventsExecutor is single-threaded; the setpoint service's
+equilibrium takes 50-400 ms, longer than the output's watchdog): this node
+(``hasel_controller`` or its ``__node:=`` name) holds the parameters, the setpoint
+service, the output-status subscription and the publishers, spun by a
+SingleThreadedExecutor in a background thread; the loop's callbacks (estimates, timer)
+sit on ``<name>_loop`` (:mod:`hasel_ros.companion`), spun by the ``HASEL_EXECUTOR``
+executor. Run: ``hasel_controller --ros-args --params-file hasel_control/config/controller.yaml``
 """
 from __future__ import annotations
 
@@ -40,7 +37,8 @@ from hasel_ros.wire import WireError, read_state_estimate, stamp_seconds
 from .. import IdaPbcController
 from ..errors import ControlError, UnreachableSetpointError
 from ..supervisor import EstimateError, Supervisor, state_from_estimate
-from .controller_messages import command_message, setpoint_response, status_message
+from .controller_messages import (ControllerDiagnostics, command_message, setpoint_response,
+                                  status_message)
 from .controller_params import PARAMETERS, gains_from, supervisor_config_from, validate_changes
 
 
@@ -68,6 +66,8 @@ class ControllerNode(Node):
         self.create_subscription(OutputStatus, names.OUTPUT_STATUS, self._on_output,
                                  qos.OUTPUT_STATUS.sub)
         self.create_service(SetTipPosition, names.SET_TIP_POSITION, self._on_set_tip)
+        self.diag = ControllerDiagnostics()
+        self.diag.attach(self, lambda: (self.sup, self.ctl, self.rejected_estimates, self._lock))
         self.loop = make_companion(self, "loop", sys.argv if argv is None else argv,
                                    start_parameter_services=True)   # spun: it may answer
         self.clock = self.loop.get_clock()
@@ -183,6 +183,7 @@ class ControllerNode(Node):
                               out.voltage_v if out is not None else d.voltage_v, self._est,
                               d.mode)
         self.pub_cmd.publish(cmd)
+        self.diag.command(d, out, cmd.voltage_v)
         if self.sup.commanded(d.mode, cmd.voltage_v):
             self.pub_status.publish(status_message(cmd, d, out, self.ctl.target, self._est,
                                                    self.sup))

@@ -1,10 +1,9 @@
-"""hasel_driver node: the real rig behind the sim's topics. Publishes
-``hasel/measurement`` at ``rate_hz``; status and arm/estop/reset come from
+"""hasel_driver node: the real rig behind the sim's topics. Publishes ``hasel/measurement``
+at ``rate_hz``; status (also on ``diagnostics``, with the link) and arm/estop/reset come from
 :mod:`.output_stage` (shared with the sim); the hardware is the Backend the ``backend``
-parameter picks from :mod:`hasel_driver.backends`; every voltage written is the
-OutputGuard's. :func:`main` defaults ``ROS_AUTOMATIC_DISCOVERY_RANGE`` to LOCALHOST
-(docs/security.md). ``hasel_driver --ros-args --params-file hasel_driver/config/driver.yaml``
-"""
+parameter picks from :mod:`hasel_driver.backends`; every voltage written is the OutputGuard's.
+:func:`main` defaults ``ROS_AUTOMATIC_DISCOVERY_RANGE`` to LOCALHOST (docs/security.md).
+``hasel_driver --ros-args --params-file hasel_driver/config/driver.yaml``"""
 from __future__ import annotations
 
 import os
@@ -37,8 +36,7 @@ class DriverNode(OutputStageNode):
         self.init_output_stage(OutputGuard(guard_config_from(p)), p)  # bad limits: no start
         self.backend = backend if backend is not None else make_backend(p["backend"], p)
         self.link = DacLink(self.backend, p["reconnect_period_s"], p["link_ride_through_s"])
-        self._ridden_logged = 0
-        self._armed_at_ns, self._dropped_stale = 0, 0
+        self._ridden_logged = self._armed_at_ns = self._dropped_stale = 0
         self.exit_reason, self._failed = "shutdown", False
         self.pub_meas = self.create_publisher(RigMeasurement, names.MEASUREMENT, qos.MEASUREMENT.pub)
         self.sub_cmd = self.create_subscription(VoltageCommand, names.VOLTAGE_COMMAND,
@@ -69,6 +67,10 @@ class DriverNode(OutputStageNode):
                 self.link.write(0.0)  # do not wait for the next loop tick
             except BackendError as exc:
                 self._link_lost(exc, time.monotonic())
+
+    def diagnostic_values(self) -> dict:   # in the output's status on diagnostics
+        return {"link_up": self.link.up, "backend": self.backend.describe(),
+                "late_answers_ridden_through": self.link.ridden_through}
 
     def status_output_v(self, status) -> float:
         if not self.link.up:
@@ -117,11 +119,10 @@ class DriverNode(OutputStageNode):
                 f"DAQ answer late ({self.link.last_miss}); sent again on a new connection "
                 f"within {self.link.ride_through_s * 1e3:g} ms: output held, no fault (total "
                 f"{self._ridden_logged})", throttle_duration_sec=1.0)
-        m = RigMeasurement()
+        m = RigMeasurement(tip_m=float(sample.tip_m), tip_valid=bool(sample.tip_valid),
+                           voltage_v=float(sample.voltage_v), current_a=float(sample.current_a),
+                           current_valid=bool(sample.current_valid))
         self.stamp_header(m.header)
-        m.tip_m, m.tip_valid = float(sample.tip_m), bool(sample.tip_valid)
-        m.voltage_v, m.current_a = float(sample.voltage_v), float(sample.current_a)
-        m.current_valid = bool(sample.current_valid)
         self.pub_meas.publish(m)
         if self.status_changed():
             self.publish_status()
@@ -180,8 +181,7 @@ class DriverNode(OutputStageNode):
 def spin_safely(node: DriverNode, executor=None) -> int:
     """Spin until shutdown, then drive and hold 0 V; the exit code (0; 1 after an
     exception in a callback; 2 when 0 V is not confirmed). For tests and embedding."""
-    if executor is None:
-        executor = make_executor(node.context)
+    executor = executor if executor is not None else make_executor(node.context)
     executor.add_node(node)
     try:
         node.spin_until_stopped(executor)

@@ -3,7 +3,8 @@
 Both put an :class:`~hasel_driver.safety.OutputGuard` between the voltage commands and
 what applies a voltage. Shared here: the ``hasel/output/arm|estop|reset`` services, the
 ``hasel/output/status`` publication, the command-publisher count, command submission and
-the guard's parameter reconfiguration (validated, refused while armed). It lives beside
+the guard's parameter reconfiguration (validated, refused while armed), and the
+stage's status on ``diagnostics`` (:mod:`.output_diagnostics`, about once a second). It lives beside
 the safety core it wraps and imports no backend, so pymodbus stays out of the sim's
 import path (``hasel_sim/test/test_sim_imports.py``). A subclass calls
 :meth:`init_output_stage` after declaring its parameters and overrides the hooks.
@@ -18,8 +19,10 @@ from std_srvs.srv import Trigger
 
 from hasel_interfaces.msg import OutputStatus
 from hasel_ros import names, qos
+from hasel_ros.diagnostics import DiagnosticsPublisher
 
 from ..safety import OutputGuard
+from .output_diagnostics import output_report, output_status_message
 from .output_params import GUARD_PARAMS, guard_config_from
 
 __all__ = ["OutputStageNode"]
@@ -46,6 +49,8 @@ class OutputStageNode(Node):
         self.create_service(Trigger, names.OUTPUT_ESTOP, self._on_estop)
         self.create_service(Trigger, names.OUTPUT_RESET, self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.diagnostics = DiagnosticsPublisher(self, lambda: [
+            output_report(self.guard.status(), self.diagnostic_values())])
 
     def quiet_on_shutdown(self, callback):
         """``callback`` for a timer, ending quietly when the context was shut down under
@@ -79,6 +84,9 @@ class OutputStageNode(Node):
 
     def check_parameters(self, changes: dict) -> str | None:   # subclass rules: why refuse
         return None
+
+    def diagnostic_values(self) -> dict:   # the stage's own values in its diagnostics
+        return {}
 
     def submit_command(self, value, now_s: float):
         """Pass a received command (a number, or the exception that parsing raised) to
@@ -178,14 +186,7 @@ class OutputStageNode(Node):
         if self._count_on_status:
             self.check_command_publishers()
         s = self.guard.status()
-        msg = OutputStatus(
-            level=s.level, armed=s.armed, estop_latched=s.estop_latched, fault=s.fault,
-            fault_reason=s.fault_reason, requested_voltage_v=float(s.requested_voltage_v),
-            output_voltage_v=float(self.status_output_v(s)),
-            voltage_limit_v=float(s.voltage_limit_v),
-            slew_limit_v_per_s=float(s.slew_limit_v_per_s),
-            command_publishers=max(0, int(s.command_publishers)),
-            rejected_commands=int(s.rejected_commands))
+        msg = output_status_message(s, self.status_output_v(s))
         self.stamp_header(msg.header)
         self._last_status_key = (s.armed, s.estop_latched, s.fault)
         self.log_fault_transition()

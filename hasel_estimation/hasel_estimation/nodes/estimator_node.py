@@ -19,6 +19,10 @@ on every flap back), and the node logs the changes it makes itself at most every
 (issue 27: 1255 "settings changed" lines in 10 minutes); a change set from outside is
 logged every time.
 
+Its status goes to ``diagnostics`` about once a second (:mod:`hasel_ros.diagnostics`):
+the model monitor's verdict on the innovations (:mod:`hasel_estimation.monitor`) and
+the filter's rate and rejected measurements.
+
 The model: ``n_subsystems`` and ``parameters_file`` as in every model-using node
 (:mod:`hasel_ros.model_params`; a file with another ``n`` is refused at start).
 ``model_file``, the old name of ``parameters_file``, is still read (with a warning).
@@ -40,43 +44,16 @@ from rclpy.parameter import Parameter
 from hasel_interfaces.msg import RigMeasurement, StateEstimate
 from hasel_model import HaselModel
 from hasel_ros import names, qos
-from hasel_ros.model_params import MODEL_PARAMETERS, ModelParametersError, load_parameters
+from hasel_ros.diagnostics import OK, WARN, DiagnosticsPublisher, RateMeter, Report
 from hasel_ros.params import declare_table
 from hasel_ros.spin import run
 from hasel_ros.stamps import msg_seconds
 
 from ..config import PARAMETERS, ConfigError, EstimatorConfig, check_value
 from ..ekf import EstimatorInputError, HaselEKF
+from ..monitor import InnovationMonitor
 from ..sample_rate import SampleRate
-
-#: node-only parameters (read-only), hasel_ros.params table format
-NODE_PARAMETERS = {
-    **MODEL_PARAMETERS,
-    "model_file": ("", "deprecated: the old name of parameters_file", None, True),
-    "publish_covariance": (False, "also send the full 5n x 5n covariance", None, True),
-    "follow_measurement_rate": (True, "set dt_s to the measured interval between measurements "
-                                "when they differ by more than 10 %", None, True),
-    "measurement_depth": (qos.MEASUREMENT.sub.depth, "measurements queued while the filter "
-                          "works; beyond that the oldest are dropped and predicted over "
-                          "(hasel_ros.qos.MEASUREMENT)", (1, 10000), True),
-}
-#: the filter's settings in the table format (changeable at run time)
-FILTER_PARAMETERS = {
-    name: (default, f"{doc} [{unit}]" if unit else doc,
-           None if lo is None else (lo, hi), False)
-    for name, (default, lo, hi, unit, doc) in PARAMETERS.items()}
-
-
-def model_parameters(node, p: dict):
-    """The node's model parameters; ``model_file`` is taken for ``parameters_file``."""
-    path = p["parameters_file"]
-    if p["model_file"]:
-        if path and path != p["model_file"]:
-            raise ModelParametersError("give parameters_file only (model_file is its old name), "
-                                       f"not both: {path!r} and {p['model_file']!r}")
-        node.get_logger().warning("model_file is deprecated: use parameters_file")
-        path = p["model_file"]
-    return load_parameters(p["n_subsystems"], path)
+from .estimator_params import FILTER_PARAMETERS, NODE_PARAMETERS, model_parameters, monitor_config
 
 
 class EstimatorNode(Node):
@@ -102,8 +79,10 @@ class EstimatorNode(Node):
         sub_qos = copy.copy(qos.MEASUREMENT.sub)
         sub_qos.depth = self.p["measurement_depth"]
         self.create_subscription(RigMeasurement, names.MEASUREMENT, self._on_meas, sub_qos)
-        self.count = self.rejected_messages = self.rate_changes = 0
+        self.count = self.rejected_messages = self.rate_changes = self._rejected_seen = 0
         self._following = False      # True while the rate follower sets dt_s
+        self.monitor, self._rate = InnovationMonitor(monitor_config(self.p)), RateMeter()
+        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics)
         self.get_logger().info(
             f"n={self.model.n}, prediction={self.cfg.prediction}, dt={self.cfg.dt_s} s"
             f"{' (follows the measurements)' if self.rate else ''}, tip_std="
@@ -139,6 +118,7 @@ class EstimatorNode(Node):
                     self.get_logger().info(f"settings changed ({changes}): the filter goes on")
             except EstimatorInputError:
                 self.cfg, self.ekf, self._fresh = cfg, HaselEKF(self.model, cfg), True
+                self.monitor.reset()
                 self.get_logger().info(f"settings changed ({changes}): filter restarted")
         return SetParametersResult(successful=True)
 
@@ -172,11 +152,24 @@ class EstimatorNode(Node):
             self.rejected_messages += 1
             self.get_logger().warning(f"measurement not used: {exc}", throttle_duration_sec=1.0)
             return
+        self.monitor.observe(est)
         if "diverged" in est.status:
             self.get_logger().warning(f"estimator diverged at t={t:.3f} s ({est.status}); "
                                       "re-acquired from the tip", throttle_duration_sec=1.0)
         self.pub.publish(self._to_msg(est, msg))
         self.count += 1
+
+    def _diagnostics(self) -> list[Report]:
+        """The model monitor's verdict, and the filter's rate and rejected messages."""
+        v = self.monitor.evaluate()
+        rate = self._rate.rate(self.count)
+        filt = {"estimates_per_s": rate, "estimates": self.count, "dt_s": self.cfg.dt_s,
+                "rejected_measurements": self.rejected_messages,
+                "dt_changes_by_rate_follower": self.rate_changes}
+        new, self._rejected_seen = self.rejected_messages - self._rejected_seen, self.rejected_messages
+        return [Report("model monitor", v.level, v.message, v.values),
+                Report("filter", WARN if new else OK, f"{rate:.4g} estimates/s, {new} "
+                       "measurement(s) rejected since the last status", filt)]
 
     def _to_msg(self, est, meas) -> StateEstimate:
         s = self.model.split(est.x)

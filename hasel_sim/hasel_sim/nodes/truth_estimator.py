@@ -10,7 +10,8 @@ It relays the serialized message (``raw=True``) and rewrites only the
 trailing ``status`` string in the CDR bytes (:func:`relabel`), so a hop
 costs no deserialisation or message construction in Python; a message it
 cannot rewrite that way (another status, another encoding) goes the slow way,
-deserialised and published again.
+deserialised and published again. Its status (relayed count and rate) goes to
+``diagnostics`` about once a second.
 
 Run::
 
@@ -26,6 +27,7 @@ from rclpy.serialization import deserialize_message
 
 from hasel_interfaces.msg import StateEstimate
 from hasel_ros import names, qos
+from hasel_ros.diagnostics import OK, DiagnosticsPublisher, RateMeter, Report
 from hasel_ros.spin import run
 
 TRUTH_TOPIC, ESTIMATE_TOPIC = names.GROUND_TRUTH, names.STATE_ESTIMATE
@@ -74,6 +76,8 @@ class TruthEstimator(Node):
                                  raw=True)
         self.count = 0
         self.slow = 0
+        self._rate = RateMeter()
+        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics)
         self.get_logger().info(f"STAND-IN estimator: {TRUTH_TOPIC} -> {ESTIMATE_TOPIC} "
                                "(sim only; replace with hasel_estimation)")
 
@@ -86,6 +90,12 @@ class TruthEstimator(Node):
             self.slow += 1
         self.pub.publish(out)
         self.count += 1
+
+    def _diagnostics(self) -> list[Report]:
+        rate = self._rate.rate(self.count)
+        return [Report("truth stand-in", OK, f"relaying the sim's ground truth as the state "
+                       f"estimate: {rate:.4g}/s", {"relayed": self.count, "relayed_per_s": rate,
+                                                   "deserialised": self.slow})]
 
     def on_exit(self) -> None:
         print(f"truth_estimator: republished {self.count} estimates ({self.slow} "
