@@ -7,7 +7,7 @@ every submodule with pkgutil, so modules added later are covered too.
 Covered: ``hasel_model``, ``hasel_identification``, ``hasel_diagnosis``
 entirely; ``hasel_control`` and ``hasel_estimation`` except their ``nodes``
 subpackage (docs/architecture.md: the cores never import rclpy, only the
-thin nodes do); ``hasel_ros`` except its rclpy modules (qos, params, spin).
+thin nodes do); ``hasel_ros`` except its rclpy modules (qos, params, spin, diagnostics).
 """
 import importlib.util
 import subprocess
@@ -63,7 +63,8 @@ CORES = [
     ("hasel_estimation", ["hasel_estimation.nodes"]),
     # the graph contract's ROS-free half (names, stamps, wire, model_params): the bag
     # readers of hasel_identification use the names without ROS
-    ("hasel_ros", ["hasel_ros.qos", "hasel_ros.params", "hasel_ros.spin"]),
+    ("hasel_ros", ["hasel_ros.qos", "hasel_ros.params", "hasel_ros.spin",
+                   "hasel_ros.diagnostics"]),
 ]
 
 
