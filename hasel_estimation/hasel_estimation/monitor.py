@@ -61,6 +61,9 @@ class MonitorConfig:
     warn_z : two-sided threshold of each test in standard deviations
     error_nis_ratio : NIS mean at or above this: ERROR
     lag : lag of the whiteness test, samples
+    disturbance_z : WARN when the filter's disturbance estimate d_u is this many of its
+        standard deviations from 0 (0: no such test)
+    error_reacquisitions : this many re-acquisitions between two evaluations: ERROR
     """
 
     window: int = 1000
@@ -68,6 +71,8 @@ class MonitorConfig:
     warn_z: float = 5.0
     error_nis_ratio: float = 10.0
     lag: int = 1
+    disturbance_z: float = 5.0
+    error_reacquisitions: int = 3
 
     def __post_init__(self):
         if not (10 <= int(self.window) <= 1_000_000):
@@ -81,6 +86,11 @@ class MonitorConfig:
             raise MonitorError(f"error_nis_ratio must be in (1, 1e6], got {self.error_nis_ratio!r}")
         if not (1 <= int(self.lag) < int(self.window) // 4):
             raise MonitorError(f"lag must be in [1, window / 4), got {self.lag!r}")
+        if not (float(self.disturbance_z) == 0.0 or 1.0 <= float(self.disturbance_z) <= 1e3):
+            raise MonitorError(f"disturbance_z must be 0 (off) or in [1, 1000] standard "
+                               f"deviations, got {self.disturbance_z!r}")
+        if not (1 <= int(self.error_reacquisitions) <= 1_000_000):
+            raise MonitorError(f"error_reacquisitions must be >= 1, got {self.error_reacquisitions!r}")
 
 
 @dataclass
@@ -107,6 +117,8 @@ class InnovationMonitor:
         self.reacquired = 0
         self.evaluations = 0
         self._seen = (0, 0, 0)    # (accepted, rejected, reacquired) at the last evaluation
+        self._du_z = 0.0          # largest |d_u| / std since the last evaluation, and d_u there
+        self._du = 0.0
         self._bounds: dict[int, tuple[float, float]] = {}
         self._alpha = 2.0 * float(norm.sf(cfg.warn_z))
 
@@ -133,6 +145,11 @@ class InnovationMonitor:
         status = estimate.status
         if estimate.diverged:
             self.reacquired += 1
+        sd = estimate.disturbance_std_nm
+        if sd > 0.0:
+            z = abs(estimate.disturbance_nm) / sd
+            if z > self._du_z:
+                self._du_z, self._du = z, estimate.disturbance_nm
         if e != e:                         # NaN: no tip sample
             return
         if "outlier_rejected" in status:
@@ -168,16 +185,28 @@ class InnovationMonitor:
         d_acc, d_rej, d_reacq = (acc - self._seen[0], rej - self._seen[1],
                                  reacq - self._seen[2])
         self._seen = (acc, rej, reacq)
+        du_z, du = self._du_z, self._du
+        self._du_z = self._du = 0.0
         values: dict = {"window_samples": self._filled, "accepted_since_last": d_acc,
                         "rejected_since_last": d_rej, "reacquired_since_last": d_reacq,
-                        "rejected_total": rej, "reacquired_total": reacq}
+                        "rejected_total": rej, "reacquired_total": reacq,
+                        "disturbance_nm": du, "disturbance_z": du_z}
+        failed, why = [], []
+        level = OK
+        if d_reacq:
+            level = ERROR if d_reacq >= cfg.error_reacquisitions else WARN
+            failed.append("reacquired")
+            why.append(f"filter re-acquired {d_reacq} time(s) (the model lost the tip)")
+        if cfg.disturbance_z and du_z > cfg.disturbance_z:
+            level = max(level, WARN)
+            failed.append("disturbance")
+            why.append(f"disturbance estimate {du:.3g} N*m = {du_z:.3g} standard deviations "
+                       "(an applied load, or an effect the model lacks)")
         n = self._filled
         if n < cfg.min_samples:
             values["collecting"] = f"{n}/{cfg.min_samples}"
-            level = ERROR if d_reacq else OK
-            msg = (f"filter re-acquired {d_reacq} time(s); " if d_reacq else "") + \
-                f"collecting innovations ({n} of {cfg.min_samples})"
-            return Verdict(level, msg, values, ("reacquired",) if d_reacq else ())
+            why.append(f"collecting innovations ({n} of {cfg.min_samples})")
+            return Verdict(level, "; ".join(why), values, tuple(failed))
         e = self.window()
         nis = float(np.mean(e * e))
         mean = float(np.mean(e))
@@ -189,28 +218,29 @@ class InnovationMonitor:
         t_bias = mean / (sd / math.sqrt(n)) if sd > 0 else (0.0 if mean == 0 else math.inf)
         lo, hi = self._nis_bounds(n)
         r_bound = cfg.warn_z / math.sqrt(n)
+        cautious = nis < lo or r < -r_bound
         values.update({"nis_mean": nis, "nis_low": lo, "nis_high": hi,
                        f"autocorrelation_lag{lag}": r, "autocorrelation_bound": r_bound,
-                       "bias_mean": mean, "bias_t": t_bias, "bias_bound": cfg.warn_z})
-        failed, why = [], []
-        if nis > hi or nis < lo:
+                       "bias_mean": mean, "bias_t": t_bias, "bias_bound": cfg.warn_z,
+                       "filter_cautious": cautious})
+        if nis > hi:
             failed.append("nis")
-            why.append(f"NIS mean {nis:.3g} outside [{lo:.3g}, {hi:.3g}]")
-        if abs(r) > r_bound:
+            why.append(f"NIS mean {nis:.3g} above {hi:.3g}")
+        if r > r_bound:
             failed.append("whiteness")
-            why.append(f"lag-{lag} autocorrelation {r:.3g} beyond +-{r_bound:.3g}")
+            why.append(f"lag-{lag} autocorrelation {r:.3g} above {r_bound:.3g}")
         if abs(t_bias) > cfg.warn_z:
             failed.append("bias")
             why.append(f"bias {mean:.3g} = {t_bias:.3g} standard errors (bound {cfg.warn_z:g})")
-        level = WARN if failed else OK
+        if failed:
+            level = max(level, WARN)
         if nis >= cfg.error_nis_ratio:
             level = ERROR
             why.insert(0, f"innovations {math.sqrt(nis):.3g}x larger than predicted")
-        if d_reacq:
-            level = ERROR
-            failed.append("reacquired")
-            why.insert(0, f"filter re-acquired {d_reacq} time(s)")
         msg = "; ".join(why) if why else "innovations consistent with the model"
         if failed:
             msg = "model mismatch: " + msg
+        elif cautious:
+            msg += (f" (the filter is more cautious than needed: NIS {nis:.3g}, lag-{lag} "
+                    f"autocorrelation {r:.3g}; its process noise exceeds the rig's)")
         return Verdict(level, msg, values, tuple(failed))

@@ -52,13 +52,16 @@ def test_each_departure_fails_its_own_test():
     off = _verdict(w - w.mean() + 0.3)
     assert off.level == WARN and off.failed == ("bias",), off.message
     assert off.values["bias_t"] > 5
-    # too pessimistic a filter (innovations half the predicted sigma): NIS below its bound
+    # too cautious a filter (innovations half the predicted sigma, or negatively correlated:
+    # more process noise than the plant has) is no model mismatch: OK, and said so
     small = _verdict(0.5 * w)
-    assert small.level == WARN and small.failed == ("nis",)
-    assert small.values["nis_mean"] < small.values["nis_low"]
+    assert small.level == OK and small.values["filter_cautious"] is True
+    assert small.values["nis_mean"] < small.values["nis_low"] and "cautious" in small.message
+    neg = _verdict((w[1:] - 0.6 * w[:-1]) / math.sqrt(1.36))     # unit variance
+    assert neg.level == OK and neg.values["autocorrelation_lag1"] < -0.3
 
 
-def test_error_when_far_off_or_reacquired():
+def test_error_when_far_off_or_reacquiring():
     rng = np.random.default_rng(2)
     far = _verdict(4.0 * rng.standard_normal(N))          # NIS mean ~16 >= 10
     assert far.level == ERROR and "larger than predicted" in far.message
@@ -66,8 +69,25 @@ def test_error_when_far_off_or_reacquired():
     for v in rng.standard_normal(N):
         mon.add(float(v))
     mon.reacquired += 1
-    assert mon.evaluate().level == ERROR
+    once = mon.evaluate()
+    assert once.level == WARN and once.failed == ("reacquired",)
     assert mon.evaluate().level == OK        # counted since the last evaluation only
+    mon.reacquired += 3
+    assert mon.evaluate().level == ERROR     # error_reacquisitions = 3
+
+
+def test_disturbance_estimate_far_from_zero_warns():
+    mon = InnovationMonitor()
+    for v in np.random.default_rng(4).standard_normal(N):
+        mon.add(float(v))
+    mon.observe(_estimate(float("nan"), "dropout", du=2e-3, du_std=1e-3))     # 2 sigma: fine
+    assert mon.evaluate().level == OK
+    mon.observe(_estimate(float("nan"), "dropout", du=-8e-3, du_std=1e-3))    # 8 sigma
+    v = mon.evaluate()
+    assert v.level == WARN and v.failed == ("disturbance",) and v.values["disturbance_nm"] == -8e-3
+    off = InnovationMonitor(MonitorConfig(disturbance_z=0.0))
+    off.observe(_estimate(float("nan"), "dropout", du=-8e-3, du_std=1e-3))
+    assert off.evaluate().level == OK
 
 
 def test_window_slides_and_collecting_is_ok():
@@ -83,9 +103,9 @@ def test_window_slides_and_collecting_is_ok():
     assert mon.window().size == 0
 
 
-def _estimate(nu, status="ok", diverged=False):
+def _estimate(nu, status="ok", diverged=False, du=0.0, du_std=1e-3):
     z = np.zeros(1)
-    return Estimate(0.0, z, z, z, 0.0, 0.0, 0.0, 0.0, 0.0, nu * nu, status, diverged, z,
+    return Estimate(0.0, z, z, z, 0.0, 0.0, 0.0, du, du_std, nu * nu, status, diverged, z,
                     innovation_m=nu * 1e-5, normalized_innovation=nu)
 
 
@@ -103,6 +123,7 @@ def test_observe_counts_rejections_and_skips_dropouts():
 
 @pytest.mark.parametrize("bad", [dict(window=5), dict(min_samples=1), dict(warn_z=0.5),
                                  dict(error_nis_ratio=1.0), dict(lag=0),
+                                 dict(disturbance_z=0.5), dict(error_reacquisitions=0),
                                  dict(window=100, min_samples=200)])
 def test_bad_settings_are_refused_with_the_allowed_range(bad):
     with pytest.raises(MonitorError, match="must be"):
