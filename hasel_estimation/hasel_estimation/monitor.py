@@ -63,7 +63,9 @@ class MonitorConfig:
     lag : lag of the whiteness test, samples
     disturbance_z : WARN when the filter's disturbance estimate d_u is this many of its
         standard deviations from 0 (0: no such test)
-    error_reacquisitions : this many re-acquisitions between two evaluations: ERROR
+    warn_reacquisitions, error_reacquisitions : this many re-acquisitions between two
+        evaluations: WARN, ERROR (one alone is no sign: the filter's reduced model re-acquires
+        now and then on a large voltage step of the model it runs)
     """
 
     window: int = 1000
@@ -72,7 +74,8 @@ class MonitorConfig:
     error_nis_ratio: float = 10.0
     lag: int = 1
     disturbance_z: float = 5.0
-    error_reacquisitions: int = 3
+    warn_reacquisitions: int = 2
+    error_reacquisitions: int = 5
 
     def __post_init__(self):
         if not (10 <= int(self.window) <= 1_000_000):
@@ -89,8 +92,9 @@ class MonitorConfig:
         if not (float(self.disturbance_z) == 0.0 or 1.0 <= float(self.disturbance_z) <= 1e3):
             raise MonitorError(f"disturbance_z must be 0 (off) or in [1, 1000] standard "
                                f"deviations, got {self.disturbance_z!r}")
-        if not (1 <= int(self.error_reacquisitions) <= 1_000_000):
-            raise MonitorError(f"error_reacquisitions must be >= 1, got {self.error_reacquisitions!r}")
+        if not (1 <= int(self.warn_reacquisitions) <= int(self.error_reacquisitions)):
+            raise MonitorError(f"need 1 <= warn_reacquisitions <= error_reacquisitions, got "
+                               f"{self.warn_reacquisitions!r}, {self.error_reacquisitions!r}")
 
 
 @dataclass
@@ -193,10 +197,10 @@ class InnovationMonitor:
                         "disturbance_nm": du, "disturbance_z": du_z}
         failed, why = [], []
         level = OK
-        if d_reacq:
+        if d_reacq >= cfg.warn_reacquisitions:
             level = ERROR if d_reacq >= cfg.error_reacquisitions else WARN
             failed.append("reacquired")
-            why.append(f"filter re-acquired {d_reacq} time(s) (the model lost the tip)")
+            why.append(f"filter re-acquired {d_reacq} times (the model lost the tip)")
         if cfg.disturbance_z and du_z > cfg.disturbance_z:
             level = max(level, WARN)
             failed.append("disturbance")

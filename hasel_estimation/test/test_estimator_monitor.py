@@ -69,11 +69,13 @@ def test_error_when_far_off_or_reacquiring():
     for v in rng.standard_normal(N):
         mon.add(float(v))
     mon.reacquired += 1
-    once = mon.evaluate()
-    assert once.level == WARN and once.failed == ("reacquired",)
+    assert mon.evaluate().level == OK        # one alone is no sign (warn_reacquisitions = 2)
+    mon.reacquired += 2
+    twice = mon.evaluate()
+    assert twice.level == WARN and twice.failed == ("reacquired",)
     assert mon.evaluate().level == OK        # counted since the last evaluation only
-    mon.reacquired += 3
-    assert mon.evaluate().level == ERROR     # error_reacquisitions = 3
+    mon.reacquired += 5
+    assert mon.evaluate().level == ERROR     # error_reacquisitions = 5
 
 
 def test_disturbance_estimate_far_from_zero_warns():
@@ -126,7 +128,7 @@ def test_observe_counts_rejections_and_skips_dropouts():
                                  dict(disturbance_z=0.5), dict(error_reacquisitions=0),
                                  dict(window=100, min_samples=200)])
 def test_bad_settings_are_refused_with_the_allowed_range(bad):
-    with pytest.raises(MonitorError, match="must be"):
+    with pytest.raises(MonitorError, match="must be|need 1 <="):
         MonitorConfig(**bad)
 
 
