@@ -10,8 +10,18 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from hasel_ros import names, qos
-from hasel_ros.diagnostics import (ERROR, OK, STALE, WARN, RateMeter, Report, array_message,
-                                   format_value, status_message, worst)
+from hasel_ros.diagnostics import (
+    ERROR,
+    OK,
+    STALE,
+    WARN,
+    RateMeter,
+    Report,
+    array_message,
+    format_value,
+    status_message,
+    worst,
+)
 
 
 def test_reports_become_one_array_of_named_statuses_with_text_values():

@@ -37,8 +37,7 @@ from hasel_ros.wire import WireError, read_state_estimate, stamp_seconds
 from .. import IdaPbcController
 from ..errors import ControlError, UnreachableSetpointError
 from ..supervisor import EstimateError, Supervisor, state_from_estimate
-from .controller_messages import (ControllerDiagnostics, command_message, setpoint_response,
-                                  status_message)
+from .controller_messages import ControllerDiagnostics, command_message, setpoint_response, status_message
 from .controller_params import PARAMETERS, gains_from, supervisor_config_from, validate_changes
 
 
