@@ -123,6 +123,7 @@ class InnovationMonitor:
         self._seen = (0, 0, 0)    # (accepted, rejected, reacquired) at the last evaluation
         self._du_z = 0.0          # largest |d_u| / std since the last evaluation, and d_u there
         self._du = 0.0
+        self._last = None         # the estimate observed last
         self._bounds: dict[int, tuple[float, float]] = {}
         self._alpha = 2.0 * float(norm.sf(cfg.warn_z))
 
@@ -144,7 +145,11 @@ class InnovationMonitor:
     def observe(self, estimate) -> None:
         """Take what one :class:`hasel_estimation.ekf.Estimate` says about its tip sample:
         the normalised innovation when it was accepted, a rejection when the gate refused
-        it, a re-acquisition when the filter diverged. A sample without a tip adds nothing."""
+        it, a re-acquisition when the filter diverged. A sample without a tip adds nothing,
+        nor does the same estimate again (the filter's answer to a re-sent sample)."""
+        if estimate is self._last:
+            return
+        self._last = estimate
         e = estimate.normalized_innovation
         status = estimate.status
         if estimate.diverged:

@@ -113,7 +113,9 @@ def _estimate(nu, status="ok", diverged=False, du=0.0, du_std=1e-3):
 
 def test_observe_counts_rejections_and_skips_dropouts():
     mon = InnovationMonitor()
-    mon.observe(_estimate(0.5))
+    first = _estimate(0.5)
+    mon.observe(first)
+    mon.observe(first)          # the filter's answer to a re-sent sample: not twice
     mon.observe(_estimate(9.0, "outlier_rejected"))
     mon.observe(_estimate(float("nan"), "dropout"))
     mon.observe(_estimate(float("nan"), "dropout+diverged", diverged=True))
