@@ -92,6 +92,15 @@ def test_graph_reaches_2cm_and_records_everything(tmp_path, ros_env, ros_domain)
         assert times == sorted(times), f"{topic}: bag times not monotonic"
         if topic == "/hasel/sim/disturbance":
             continue
+        if topic == "/diagnostics":     # every node publishes there, each on its own clock
+            by_node: dict = {}
+            for _, m in items:
+                by_node.setdefault(m.status[0].name.split(":")[0], []).append(m)
+            for node, msgs in by_node.items():
+                stamps = [_stamp_s(m.header.stamp) for m in msgs]
+                assert stamps == sorted(stamps), f"{topic}: {node}'s stamps go back"
+            assert len(by_node) >= 4, sorted(by_node)   # recorder, sim, estimator, controller
+            continue
         stamps = [_stamp_s(m.header.stamp) for _, m in items]
         assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), f"{topic}: stamps go back"
     meas_t = [_stamp_s(m.header.stamp) for _, m in bag["/hasel/measurement"]]
