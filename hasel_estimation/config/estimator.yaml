@@ -10,6 +10,9 @@
     follow_measurement_rate: true   # read-only: dt_s follows the measured interval between measurements
     publish_covariance: false       # read-only: also send the 5n x 5n covariance
     measurement_depth: 5            # read-only: measurements queued while the filter works; older ones are dropped and predicted over
+    monitor_window: 1000            # read-only: model monitor's window, accepted tip samples (docs/estimation.md, "The model monitor")
+    monitor_warn_z: 5.0             # read-only: its tests' two-sided threshold, standard deviations
+    monitor_error_nis_ratio: 10.0   # read-only: ERROR when the window's NIS mean reaches this
     dt_s: 0.001                             # s
     tip_std_m: 1.0e-05                       # m
     voltage_std_v: 5.0                      # V
