@@ -65,7 +65,6 @@ def monitor_levels(d, decimate: int = 1) -> list:
     return out
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("rate_hz", [1000, 500])
 @pytest.mark.parametrize("seed", NULL_SEEDS)
 def test_monitor_stays_ok_on_the_model_it_runs(seed, rate_hz):
