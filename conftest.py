@@ -34,3 +34,13 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.graph)
+
+
+@pytest.fixture(autouse=True)
+def _fastdds_stale_shm_removed(request):
+    """Before each graph test: remove the Fast DDS shared-memory files that killed
+    processes left (hasel_ros.shm_clean: a new participant can hang on one)."""
+    if request.node.get_closest_marker("graph") is not None:
+        from hasel_ros.shm_clean import clean
+        clean()
+    yield

@@ -865,6 +865,8 @@ def main() -> int:
         ap.error("--repeats must be >= 1")
     os.environ.setdefault("ROS_LOG_DIR", "/tmp/hasel-ros-log")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    from hasel_ros.shm_clean import clean  # killed processes' files hang a new node
+    print(f"stale Fast DDS shared-memory files removed: {clean()}")
     rng = random.Random(args.seed)
     pats = [p.strip() for p in args.faults.split(",") if p.strip()]
     rigs = ["sim", "emulator"] if args.rig == "both" else [args.rig]

@@ -168,6 +168,8 @@ def main() -> int:
 
     os.environ.setdefault("ROS_LOG_DIR", "/tmp/hasel-ros-log")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    from hasel_ros.shm_clean import clean  # killed processes' files hang a new node
+    print(f"stale Fast DDS shared-memory files removed: {clean()}")
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile
     from std_srvs.srv import Trigger
