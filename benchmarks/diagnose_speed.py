@@ -10,7 +10,6 @@ none (a null), writes each as a CSV file and times the CLI on it:
     .venv/bin/python benchmarks/diagnose_speed.py [--duration 60] [--rate 1000]
         [--workers 2] [--seed 28] [--records one,two,null] [--keep DIR]
     .venv/bin/python benchmarks/diagnose_speed.py --profile [--duration 20]   # where the time goes
-    .venv/bin/python benchmarks/diagnose_speed.py --schedule    # the kernel's step schedules
 
 Printed per record: the wall time of the CLI, the CPU time of the CLI and its worker
 processes (getrusage of the children), the diagnosis' own ``timing_s`` (the baseline fit,
@@ -172,9 +171,6 @@ def run_timing(args) -> int:
                   f"workers {tm['workers']}")
             print(f"  timing_s: baseline {base:.1f} s, candidates_sum {tm['candidates_sum']:.1f} s "
                   f"(over {len(s['candidates'])} candidates), total in run {tm['total']:.1f} s")
-            if "candidates_wall" in tm:
-                print(f"  phases (wall): candidate fits {tm['candidates_wall']:.1f} s, "
-                      f"baseline refits + polish {tm['refits_polish']:.1f} s")
             print(f"  ratio diagnosis / baseline fit (same run): {wall / max(base, 1e-9):.2f}")
             out[key] = wall
             print(f"  load average now: {os.getloadavg()[0]:.2f}")
@@ -277,52 +273,6 @@ def run_profile(args) -> int:
     return 0
 
 
-def run_schedule(args) -> int:
-    """The quasi-static kernel's graded step schedule against the native one on the rich
-    input: CPU per run and the tip's difference from a run at the native rate throughout."""
-    sys.path.insert(0, str(ROOT / "tests"))
-    from hidden_effects import excitation
-
-    from hasel_diagnosis.reduced import GRADED, JUMP_FRACTION
-    from hasel_model import HaselParameters
-    from hasel_model.fast import FastSimulator
-
-    print(f"load average at start: {os.getloadavg()[0]:.2f} (cores: {os.cpu_count()})")
-    k = int(round(0.02 * args.rate))
-    inputs = {"rich": rich_input(np.random.default_rng(args.seed), args.duration, 1.0 / args.rate)[1],
-              "APRBS steps": excitation(np.random.default_rng(args.seed), args.duration,
-                                        1.0 / args.rate)[1]}
-    P0 = HaselParameters.default(n=4)
-    models = {"table parameters": (P0, None),
-              "K_b x3, b / 3": (P0.replace(K_b=P0.K_b * 3, b=P0.b / 3), None),
-              "retention": (P0, {"retention.C_r": 1.5e-10, "retention.R_r": 2e10}),
-              "friction": (P0, {"friction.F_c": 2e-3, "friction.omega_s": 0.05})}
-    print(f"{args.duration:g} s at {args.rate:g} Hz, grid 20 ms; graded: jump "
-          f"{JUMP_FRACTION:g} x |U|max, {GRADED}; CPU ms per run (best of 3)")
-    for iname, u in inputs.items():
-        un = u[: (u.size - 1) // k * k]
-        jump = JUMP_FRACTION * float(np.max(np.abs(un)))
-        for mname, (P, ext) in models.items():
-            if iname != "rich" and mname != "table parameters":
-                continue
-            fs = FastSimulator(P, ext)
-            ref = fs.quasistatic(0.02, un, k=k, fine_intervals=10 ** 9).tip_m
-            row = []
-            for kw in ({"fine_intervals": 5}, {"jump_v": jump, **GRADED}):
-                cpu = []
-                for _ in range(3):
-                    c0 = time.process_time()
-                    run = fs.quasistatic(0.02, un, k=k, **kw)
-                    cpu.append(time.process_time() - c0)
-                e = run.tip_m - ref
-                row.append((1e3 * min(cpu), 1e6 * np.max(np.abs(e)), 1e6 * np.sqrt(np.mean(e ** 2))))
-            (cn, en, rn), (cg, eg, rg) = row
-            print(f"  {iname:12s} {mname:18s} native {cn:6.1f} ms ({en:.2f} / {rn:.2f} um)   "
-                  f"graded {cg:6.1f} ms ({eg:.2f} / {rg:.2f} um)   ratio {cn / cg:.2f}")
-    print("(um: max / RMS tip difference from the native rate throughout)")
-    return 0
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=60.0, help="record length, s (default 60)")
@@ -334,15 +284,11 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", action="store_true", help="counters on one record, in-process")
     ap.add_argument("--profile-record", default="one", choices=sorted(RECORDS))
     ap.add_argument("--cprofile", type=int, default=0, metavar="N", help="with --profile: top N")
-    ap.add_argument("--schedule", action="store_true",
-                    help="the quasi-static step schedules' cost and error on the rich input")
     args = ap.parse_args(argv)
     args.records = [r for r in args.records.split(",") if r]
     bad = [r for r in args.records if r not in RECORDS]
     if bad:
         ap.error(f"unknown records {bad}; choose from {sorted(RECORDS)}")
-    if args.schedule:
-        return run_schedule(args)
     return run_profile(args) if args.profile else run_timing(args)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -13,7 +13,7 @@ from hasel_model import HaselParameters
 from .catalogue import CATALOGUE
 from .data import Record
 from .experiments import EXPERIMENTS, experiment_for
-from .fit import BASE_FREE, best_of_starts, fit, fit_candidate_from, prepare, thread_safe
+from .fit import BASE_FREE, fit, fit_candidate, prepare
 from .rank import BASE_COMPETITOR, rank, settle
 from .residuals import describe_structure, diagnose_residual
 
@@ -27,11 +27,8 @@ from .residuals import describe_structure, diagnose_residual
 CIRCUIT_FREE = ("R", "r_L")
 CIRCUIT_SPAN = 1.2
 #: relative cost of a candidate's fit (measured on 60 s records, docs/diagnosis.md).
-#: With the graded step schedule (issue 28) the tip load's inertial path is the dearest by
-#: far (23 of 66 CPU s on a 60 s rich record; friction, creep, retention 7 each,
-#: amplifier bandwidth, leakage, slew limit 3-4, the sensor stages 2.5-3).
-COST_RANK = {"tip_load": 10, "friction": 7, "creep": 7, "retention": 7,
-             "amplifier_bandwidth": 4, "leakage": 4, "slew_limit": 3}
+COST_RANK = {"slew_limit": 9, "amplifier_bandwidth": 8, "retention": 7, "creep": 6, "friction": 5,
+             "tip_load": 5, "leakage": 4}
 #: at most this many plausible candidates lend their base parameters to a baseline refit.
 MAX_REFITS = 3
 #: the two leading candidates are polished with this many more evaluations before the
@@ -70,49 +67,26 @@ def join_validation(record: Record, validation: list, gap_s: float = 30.0) -> tu
     return np.concatenate(t), np.concatenate(u), np.concatenate(y), val_start
 
 
-class _Columns:
-    """A job's finite-difference columns on ``threads`` threads (when > 1 and the model is
-    fit.thread_safe): on two workers, a job that runs while the other worker idles (the
-    end of a phase) uses both cores. The fits are the same on any number of threads."""
-
-    def __init__(self, threads: int, candidate: str | None):
-        self.ex = (ThreadPoolExecutor(max_workers=threads)
-                   if threads > 1 and thread_safe(candidate) else None)
-
-    def __enter__(self):
-        return self.ex.map if self.ex else None
-
-    def __exit__(self, *exc):
-        if self.ex:
-            self.ex.shutdown()
-
-
 def _fit_one(args):
-    """One candidate's fit from one start (fit.fit_candidate_from)."""
-    data, held, name, free, threads = args
+    data, baseline, name, free, nominal = args
     t0 = time.perf_counter()
-    with _Columns(threads, name) as cols:
-        res = fit_candidate_from(data, held, name, free=free, workers=cols)
+    res = fit_candidate(data, baseline, name, free=free, nominal=nominal)
     return name, res, time.perf_counter() - t0
 
 
 def _polish(args):
     """A longer joint fit of one candidate from its own fitted parameters."""
-    data, res, free, nfev, threads = args
+    data, res, free, nfev = args
     ext = {k: v for k, v in res.params.items() if "." in k}
-    with _Columns(threads, res.candidate) as cols:
-        out = fit(data, res.base, res.candidate, start={}, free=free, max_nfev=nfev,
-                  start_ext=ext, workers=cols)
+    out = fit(data, res.base, res.candidate, start={}, free=free, max_nfev=nfev, start_ext=ext)
     out.nfev += res.nfev
     return out if out.sse_est < res.sse_est else res
 
 
 def _refit(args):
-    data, P0, start, free, nfev, threads = args
+    data, P0, start, free, nfev = args
     spans = {f: CIRCUIT_SPAN for f in CIRCUIT_FREE if f in free and f not in start}
-    with _Columns(threads, None) as cols:
-        return fit(data, P0, None, start=start, free=free, max_nfev=nfev, spans=spans,
-                   workers=cols)
+    return fit(data, P0, None, start=start, free=free, max_nfev=nfev, spans=spans)
 
 
 def run(record: Record, baseline_params: HaselParameters | None = None, validation=(),
@@ -146,11 +120,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     say("fitting the baseline")
     t0 = time.perf_counter()
     if refit_baseline:
-        # its finite-difference columns on ``workers`` threads (the kernel drops the GIL):
-        # nothing else runs while the baseline is fitted
-        with ThreadPoolExecutor(max_workers=workers) as columns:
-            base = fit(data, P0, None, free=free, max_nfev=40,
-                       workers=columns.map if workers > 1 else None)
+        base = fit(data, P0, None, free=free, max_nfev=40)
     else:
         base = fit(data, P0, None, free=free, max_nfev=1)
     t_base = time.perf_counter() - t0
@@ -158,33 +128,25 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     u_val = np.append(u_val, u_val[-1])[: data.t_fit.size][data.val]
     diag_before = diagnose_residual(data.t_fit[data.val], u_val, data.y_fit[data.val],
                                     base.y_sim[data.val], noise_rms_m=sigma)
-    results: dict = {}
-    times: dict[str, float] = {}
-    t_cands0 = time.perf_counter()
+    results, times = {}, {}
     skipped = bool(diag_before["whiteness"]["white"]) and not fit_when_white
     if skipped:
         say("the baseline's residual is white: no candidate can be named, none is fitted")
     else:
         say(f"fitting {len(names)} candidates on {workers} worker(s)")
-    # fit.fit_candidate's two starts (the fitted baseline, the nominal parameters) as
-    # separate jobs, the dearest first, so that the two workers finish together
+    # the dearest fits first, so that the two workers finish together
     order = sorted(names, key=lambda nme: -COST_RANK.get(nme, 0))
-    threads = 2 if workers > 1 else 1       # see _Columns
-    jobs: list[tuple] = [] if skipped else [(data, held, nme, free, threads) for nme in order
-                                            for held in (base.base, P0)]
-    per_start: dict = {nme: [] for nme in order}
+    jobs: list[tuple] = [] if skipped else [(data, base, nme, free, P0) for nme in order]
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            done = list(ex.map(_fit_one, jobs))
+            for nme, res, dt in ex.map(_fit_one, jobs):
+                results[nme], times[nme] = res, dt
+                say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
     else:
-        done = [_fit_one(job) for job in jobs]
-    for nme, res, dt in done:
-        per_start[nme].append(res)
-        times[nme] = times.get(nme, 0.0) + dt
-    for nme in ([] if skipped else order):
-        results[nme] = best_of_starts(nme, per_start[nme])
-        say(f"  {nme}: validation fit {results[nme].fit_validation_pct:.2f} %")
-    t_candidates_end = time.perf_counter()
+        for job in jobs:
+            nme, res, dt = _fit_one(job)
+            results[nme], times[nme] = res, dt
+            say(f"  {nme}: validation fit {res.fit_validation_pct:.2f} %")
     white_before = diag_before["whiteness"]["white"]
     first_base_pct = base.fit_validation_pct
     # the validation fit of a model whose only error is the sensor noise
@@ -201,35 +163,18 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
     extra = tuple(f for f in CIRCUIT_FREE if f not in free)
     competitor = None
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-    # The candidate fits end after a 6-evaluation joint polish (the 60 s budget of a
-    # whole diagnosis): enough to rank, not to judge the winner's leftover residual
-    # (rule 5). The two leaders, winner and runner-up alike, go on from where they
-    # stopped, so that their separation (rule 4) is measured between equals. The ranking
-    # orders the candidates by their own validation error, whatever the baseline, so the
-    # leaders are known now: their polish runs on the workers alongside the baseline
-    # refits (issue 28), from the same unpolished fits as it would after them.
-    lead = [] if skipped else [nme for nme in decision["ranking"][:POLISHED] if nme in results]
-    polish_jobs = [(data, results[nme], free, POLISH_NFEV, threads) for nme in lead]
-    polish_futures: list = []
     try:
-        for round_ in range(2 if refit_baseline else 0):
+        for _ in range(2 if refit_baseline else 0):
             todo = [nme for nme in decision["plausible"][:MAX_REFITS] if nme not in tried]
             if not todo:
                 break
             tried.update(todo)
-            jobs = [(data, P0, {f: results[nme].params[f] for f in free}, free, 20, threads)
-                    for nme in todo]
+            jobs = [(data, P0, {f: results[nme].params[f] for f in free}, free, 20) for nme in todo]
             # rule 6's competitor from the leading candidate's base parameters, alongside
             if competitor is None and extra:
                 jobs.append((data, P0, {f: results[todo[0]].params[f] for f in free},
-                             tuple(free) + extra, 12, threads))
-            if pool:
-                futures = [pool.submit(_refit, j) for j in jobs]
-                if round_ == 0:   # the first round's refits first, then the polish behind
-                    polish_futures = [pool.submit(_polish, j) for j in polish_jobs]
-                fits = [f.result() for f in futures]
-            else:
-                fits = [_refit(j) for j in jobs]
+                             tuple(free) + extra, 12))
+            fits = list(pool.map(_refit, jobs)) if pool else [_refit(j) for j in jobs]
             if competitor is None and extra:
                 competitor = fits.pop()
             improved = False
@@ -245,11 +190,14 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
                                             base.y_sim[data.val], noise_rms_m=sigma)
             white_before = diag_before["whiteness"]["white"]
             decision = rank(base, results, white_before, noise_floor_pct=floor)
-        if lead:
-            if pool and not polish_futures:
-                polish_futures = [pool.submit(_polish, j) for j in polish_jobs]
-            polished = ([f.result() for f in polish_futures] if pool else
-                        [_polish(j) for j in polish_jobs])
+        # The candidate fits end after a 6-evaluation joint polish (the 60 s budget of a
+        # whole diagnosis): enough to rank, not to judge the winner's leftover residual
+        # (rule 5). The two leaders, winner and runner-up alike, go on from where they
+        # stopped, so that their separation (rule 4) is measured between equals.
+        lead = [nme for nme in decision["ranking"][:POLISHED] if nme in results]
+        if lead and not skipped:
+            jobs = [(data, results[nme], free, POLISH_NFEV) for nme in lead]
+            polished = list(pool.map(_polish, jobs)) if pool else [_polish(j) for j in jobs]
             for nme, res in zip(lead, polished, strict=True):
                 if res is not results[nme]:
                     say(f"  {nme} polished: validation fit {res.fit_validation_pct:.2f} %")
@@ -259,7 +207,7 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         if decision["cause"] and extra and refit_baseline:
             if competitor is None:
                 competitor = _refit((data, P0, {f: results[decision["cause"]].params[f]
-                                                for f in free}, tuple(free) + extra, 12, threads))
+                                                for f in free}, tuple(free) + extra, 12))
             decision = rank(base, results, white_before, noise_floor_pct=floor,
                             competitor=competitor)
     finally:
@@ -321,8 +269,6 @@ def run(record: Record, baseline_params: HaselParameters | None = None, validati
         "compared_candidate": best,
         "baseline_refits": refits,
         "timing_s": {"baseline": t_base, "total": time.perf_counter() - t_start,
-                     "candidates_wall": t_candidates_end - t_cands0,
-                     "refits_polish": time.perf_counter() - t_candidates_end,
                      "candidates_sum": float(sum(times.values())), "workers": workers},
     }
     return {"summary": summary, "data": data, "baseline": base, "results": results,

@@ -11,7 +11,6 @@ Levenberg-Marquardt-like with bounds) on log-parameters.
 """
 from __future__ import annotations
 
-import inspect
 import itertools
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
@@ -23,10 +22,8 @@ from hasel_model import HaselParameters
 
 from .catalogue import CATALOGUE, SignalStage
 from .data import Record
-from .reduced import JUMP_FRACTION, ReducedSimulator
+from .reduced import ReducedSimulator
 
-#: least_squares takes ``workers`` (SciPy >= 1.16); older SciPy evaluates serially
-_LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters
 #: the paper's free set.
 BASE_FREE = ("K_b", "b", "L", "gamma1", "gamma2")
 #: relative bounds of the base parameters around their start (log-space box).
@@ -142,9 +139,6 @@ class CandidateModel:
         #: the full fast path (inertia kept) instead of the quasi-static one: for candidates
         #: whose visible effect is inertial (a tip load's M/b is 10-20 ms, not 0.18 ms).
         self.inertial = bool(getattr(self.cls, "inertial", False))
-        #: the graded step schedule's jump threshold, from the command (the same for
-        #: every parameter set, so that the steps are; reduced.JUMP_FRACTION)
-        self.jump_v = JUMP_FRACTION * max(1.0, float(np.max(np.abs(data.u_native))))
         #: step times replayed by the full fast path (set by :meth:`freeze_steps`).
         self.steps = None
         #: the plant's last run for an output-stage candidate (its base parameters, tip).
@@ -178,7 +172,7 @@ class CandidateModel:
             if self.inertial:
                 y, self._last_steps = sim.run_full(d.t_fit, d.t_native, u, steps=self.steps)
             else:
-                y = sim.run(d.dt_fit_s, u, d.k, jump_v=self.jump_v)
+                y = sim.run(d.dt_fit_s, u, d.k)
             if kind == "output":
                 self._plant_key, self._plant_y = key, y
         if kind == "output":
@@ -196,17 +190,6 @@ class CandidateModel:
             self.steps = self._last_steps
 
 
-def thread_safe(candidate: str | None) -> bool:
-    """Whether a fit of ``candidate`` may evaluate its finite-difference columns on threads:
-    the baseline and the PH elements on the quasi-static path (a signal stage's model keeps
-    its plant's last run, the inertial path its step times; the kernel they run holds the
-    GIL anyway)."""
-    if candidate is None:
-        return True
-    cls = CATALOGUE[candidate]
-    return cls.kind == "ph" and not getattr(cls, "inertial", False)
-
-
 def _aic_bic(sse, n, k):
     s = max(sse / n, 1e-300)
     return float(n * np.log(s) + 2 * k), float(n * np.log(s) + k * np.log(n))
@@ -215,7 +198,7 @@ def _aic_bic(sse, n, k):
 def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         start: dict | None = None, free=BASE_FREE, max_nfev: int = 15,
         n_starts: int = 1, start_ext: dict | None = None,
-        spans: dict | None = None, workers=None) -> FitResult[HaselParameters]:
+        spans: dict | None = None) -> FitResult[HaselParameters]:
     """Fit the free base parameters (and the candidate's) on the estimation part.
 
     Parameters
@@ -230,14 +213,8 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
     spans : dict, optional
         ``{name: factor}``: that base parameter stays within [start / factor, start * factor]
         (default BASE_SPAN).
-    workers : map-like, optional
-        Evaluates the finite-difference columns (least_squares' ``workers``), e.g. a
-        ThreadPoolExecutor's map: the quasi-static kernel runs without the GIL. Only for a
-        model without a signal stage or inertial path (they keep per-model caches).
     """
     model = CandidateModel(data, base, candidate, free)
-    if workers is not None and not thread_safe(candidate):
-        raise ValueError(f"{candidate}: workers only for a plant without stages or inertia")
     start = dict(start or {})
     x_base = np.array([float(start.get(f, base.values[f][0])) for f in model.free_base])
     span = np.array([float((spans or {}).get(f, BASE_SPAN)) for f in model.free_base])
@@ -285,9 +262,8 @@ def fit(data: FitData, base: HaselParameters, candidate: str | None = None,
         z0 = to_z(np.concatenate([x_base, np.asarray(st, float)]))
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
         model.freeze_steps(from_z(z0))
-        kw = {} if workers is None or not _LSQ_WORKERS else {"workers": workers}
         sol = least_squares(resid, z0, bounds=(lo, hi), method="trf", x_scale=1.0,
-                            diff_step=1e-4, xtol=1e-5, ftol=1e-5, max_nfev=max_nfev, **kw)
+                            diff_step=1e-4, xtol=1e-5, ftol=1e-5, max_nfev=max_nfev)
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol
@@ -369,42 +345,27 @@ def fit_candidate(data: FitData, baseline: FitResult[HaselParameters], candidate
     # nominal start, whose polish alone finds the leakage: 99.76 against 98.04 %,
     # docs/diagnosis.md "Polish from both starts". Choosing by the grid scan alone lost a
     # retention draw.)
-    return best_of_starts(candidate, [fit_candidate_from(data, base, candidate, free, stage1_nfev,
-                                                        stage2_nfev) for base in starts])
-
-
-def fit_candidate_from(data: FitData, held: HaselParameters, candidate: str, free=BASE_FREE,
-                       stage1_nfev: int = 10, stage2_nfev: int = 6, workers=None
-                       ) -> FitResult[HaselParameters] | None:
-    """Steps 1-3 of :func:`fit_candidate` from one start (the base parameters ``held``):
-    None when no point of the starting grid simulates. The starts are independent, so a
-    diagnosis runs them as separate jobs (two workers share a dear candidate's fit).
-    ``workers``: see :func:`fit` (only where :func:`thread_safe`)."""
-    sc = _grid_scan(data, held, candidate)
-    if sc is None:
-        return None
-    st1 = fit(data, held, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0],
-              workers=workers)
-    return _joint(data, held, st1, candidate, free, stage2_nfev, workers)
-
-
-def best_of_starts(candidate: str, polished: list) -> FitResult[HaselParameters]:
-    """The polished fit of lowest estimation error among the starts' (None: a start whose
-    grid did not simulate), with the evaluations of all starts counted."""
-    done = [r for r in polished if r is not None]
+    done = []
+    for base in starts:
+        sc = _grid_scan(data, base, candidate)
+        if sc is None:
+            continue
+        st1 = fit(data, base, candidate, start={}, free=(), max_nfev=stage1_nfev, start_ext=sc[0])
+        done.append((base, st1))
     if not done:
         raise ValueError(f"{candidate}: no point of the starting grid could be simulated")
-    best = min(done, key=lambda r: r.sse_est)
-    best.nfev = sum(r.nfev for r in done)
+    polished = [_joint(data, held, stage1, candidate, free, stage2_nfev) for held, stage1 in done]
+    best = min(polished, key=lambda r: r.sse_est)
+    best.nfev = sum(r.nfev for r in polished)
     return best
 
 
-def _joint(data, held, stage1, candidate, free, stage2_nfev, workers=None):
+def _joint(data, held, stage1, candidate, free, stage2_nfev):
     """Step 3 from one start: the joint polish, or stage 1 when the polish is no better."""
     nfev = stage1.nfev
     ext = {k: v for k, v in stage1.params.items() if "." in k}
     res = fit(data, held, candidate, start={}, free=free, max_nfev=stage2_nfev,
-              start_ext=within_grid(candidate, ext), workers=workers)
+              start_ext=within_grid(candidate, ext))
     res.nfev += nfev
     if stage1.sse_est < res.sse_est:  # the joint polish never makes it worse
         stage1.k_params = res.k_params

@@ -353,8 +353,7 @@ class FastSimulator:
                               "rhs": int(stats[5])})
 
     def quasistatic(self, dt_s: float, u_native, k: int = 1, fine_intervals: int = 5,
-                    x0=None, jump_v: float | None = None, vary_samples: int = 5,
-                    grade: int = 5) -> FastRun:
+                    x0=None) -> FastRun:
         """The model with the inertia eliminated too (velocity at once from the torque), by
         fixed-step RK4 on a grid of step ``dt_s`` (= k native samples); for fits on
         coarse grids, ~10-100x cheaper than :meth:`simulate`, smooth in the parameters,
@@ -370,16 +369,7 @@ class FastSimulator:
         k : int
             Native samples per grid interval.
         fine_intervals : int
-            Intervals after an input change that are stepped at the native rate (the
-            native schedule, ``jump_v`` None).
-        jump_v : float, optional
-            The graded schedule (:func:`hasel_model.fast.kernel.quasistatic_graded`):
-            a change of the input larger than this (V) is a jump, after which a step
-            spans at most (time since the jump) / ``grade``, from one native sample up
-            to dt_s; between jumps the samples are read as a smooth signal and a step
-            over which they change spans at most ``vary_samples`` native samples. Steps depend on the
-            input only (smooth in the parameters). On a rich 1 kHz record (chirp, PRBS)
-            it takes ~4-6x fewer steps than the native schedule (docs/diagnosis.md).
+            Intervals after an input change that are stepped at the native rate.
         """
         u = np.ascontiguousarray(u_native, dtype=float)
         k = int(k)
@@ -391,23 +381,11 @@ class FastSimulator:
         x = self.rest() if x0 is None else self.check_state(x0)
         N = u.size // k + 1
         X = np.empty((N, 5, self.n))
-        if jump_v is None:
-            kernel.quasistatic_run(u, k, float(dt_s), int(fine_intervals), self.B, self.E,
-                                   self.g, self.CT, self.LPT, self.DLT, x, X)
-            n_steps = N - 1           # grid intervals (the native schedule does not count)
-        else:
-            if not (np.isfinite(jump_v) and jump_v >= 0 and int(vary_samples) >= 1
-                    and int(grade) >= 1):
-                raise InputError(f"graded schedule needs jump_v >= 0, vary_samples >= 1 and "
-                                 f"grade >= 1; got {jump_v!r}, {vary_samples!r}, {grade!r}")
-            counts = np.zeros(1, dtype=np.int64)
-            kernel.quasistatic_graded(u, k, float(dt_s), float(jump_v), int(vary_samples),
-                                      int(grade), self.B, self.E, self.g, self.CT, self.LPT,
-                                      self.DLT, x, X, counts)
-            n_steps = int(counts[0])
+        kernel.quasistatic_run(u, k, float(dt_s), int(fine_intervals), self.B, self.E, self.g,
+                               self.CT, self.LPT, self.DLT, x, X)
         tips = np.sum(self.B[15] * np.sin(np.cumsum(X[:, 0, :], axis=1)), axis=1)
         return FastRun(t_s=np.arange(N) * float(dt_s), states=X, tip_m=tips, simulator=self,
-                       stats={"steps": n_steps})
+                       stats={"steps": N - 1})
 
     def advance(self, x, voltage_v: float, duration_s: float, d_u: float = 0.0) -> np.ndarray:
         """The state after holding ``voltage_v`` and ``d_u`` for ``duration_s`` (stateful
@@ -454,5 +432,4 @@ def warm_up(n: int = 2) -> float:
     fs.tip_m(x)
     fs.l_p(run.states[:, 0, :])
     fs.quasistatic(0.01, np.full(4, 1000.0), k=2)
-    fs.quasistatic(0.01, np.full(4, 1000.0), k=2, jump_v=500.0)
     return _time.perf_counter() - t0
