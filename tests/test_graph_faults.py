@@ -231,13 +231,60 @@ def _writes(*logs):
     return sorted(rows)
 
 
-def test_kill_driver_and_emulator(tmp_path, ros_domain, launch):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from std_srvs.srv import Trigger
+class _Commander:
+    """An in-test node on the emulator rig: streams voltage commands, keeps the output's
+    statuses, waits and calls the output's services."""
 
-    from hasel_interfaces.msg import OutputStatus, VoltageCommand
-    from hasel_ros import names, qos
+    def __init__(self, ctx, name):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from hasel_interfaces.msg import OutputStatus, VoltageCommand
+        from hasel_ros import names, qos
+
+        self.node = rclpy.create_node(name, context=ctx)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+        self._msg = VoltageCommand
+        self.pub = self.node.create_publisher(VoltageCommand, names.VOLTAGE_COMMAND, 10)
+        self.st: list = []
+        self.node.create_subscription(OutputStatus, names.OUTPUT_STATUS, self.st.append,
+                                      qos.OUTPUT_STATUS.sub)
+
+    def stream(self, volts, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            m = self._msg()
+            m.header.stamp = self.node.get_clock().now().to_msg()
+            m.voltage_v = volts
+            self.pub.publish(m)
+            self.ex.spin_once(timeout_sec=0.005)
+
+    def until(self, pred, what, timeout=30.0, volts=None):
+        deadline = time.monotonic() + timeout
+        while not pred():
+            assert time.monotonic() < deadline, f"timeout: {what}"
+            if volts is None:
+                self.ex.spin_once(timeout_sec=0.02)
+            else:
+                self.stream(volts, 0.02)
+
+    def trigger(self, srv):
+        from std_srvs.srv import Trigger
+
+        return call_service(self.node, self.ex, Trigger, srv, Trigger.Request(), 15.0)
+
+
+def _stop_emulator(emu):
+    emu.send_signal(signal.SIGINT)
+    try:
+        emu.wait(15)
+    except subprocess.TimeoutExpired:
+        emu.kill()
+
+
+def test_kill_driver_and_emulator(tmp_path, ros_domain, launch):
+    from hasel_ros import names
 
     port = _free_port()
     emu, log0 = _emulator(tmp_path, port, 0)
@@ -248,34 +295,9 @@ def test_kill_driver_and_emulator(tmp_path, ros_domain, launch):
     driver.wait_for_line("DAQ link up", timeout=30)
     try:
         with ros_context(ros_domain) as ctx:
-            node = rclpy.create_node("faults_rig", context=ctx)
-            ex = SingleThreadedExecutor(context=ctx)
-            ex.add_node(node)
-            pub = node.create_publisher(VoltageCommand, names.VOLTAGE_COMMAND, 10)
-            st: list = []
-            node.create_subscription(OutputStatus, names.OUTPUT_STATUS, st.append,
-                                     qos.OUTPUT_STATUS.sub)
-
-            def stream(volts, seconds):
-                end = time.monotonic() + seconds
-                while time.monotonic() < end:
-                    m = VoltageCommand()
-                    m.header.stamp = node.get_clock().now().to_msg()
-                    m.voltage_v = volts
-                    pub.publish(m)
-                    ex.spin_once(timeout_sec=0.005)
-
-            def until(pred, what, timeout=30.0, volts=None):
-                deadline = time.monotonic() + timeout
-                while not pred():
-                    assert time.monotonic() < deadline, f"timeout: {what}"
-                    if volts is None:
-                        ex.spin_once(timeout_sec=0.02)
-                    else:
-                        stream(volts, 0.02)
-
-            def trigger(srv):
-                return call_service(node, ex, Trigger, srv, Trigger.Request(), 15.0)
+            c = _Commander(ctx, "faults_rig")
+            node, pub, st, stream, until, trigger = (c.node, c.pub, c.st, c.stream, c.until,
+                                                     c.trigger)
 
             until(lambda: st and pub.get_subscription_count() > 0
                   and st[-1].command_publishers >= 1, "driver discovered")
@@ -326,11 +348,7 @@ def test_kill_driver_and_emulator(tmp_path, ros_domain, launch):
             node.destroy_node()
     finally:
         driver.stop()
-        emu.send_signal(signal.SIGINT)
-        try:
-            emu.wait(15)
-        except subprocess.TimeoutExpired:
-            emu.kill()
+        _stop_emulator(emu)
     rows = _writes(*logs)
     assert rows and all(math.isfinite(v) and abs(v) <= LIMIT_V for _, v, _ in rows)
 
@@ -339,12 +357,7 @@ def test_driver_rides_through_one_late_daq_answer(tmp_path, ros_domain, launch):
     """One answer later than the request timeout (the shipped 0.1 s) is ridden through:
     no fault, the DAC keeps its value (no device-watchdog zero); answers late for longer
     are a lost link (hasel_driver.link, docs/driver.md "Riding through a late answer")."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from std_srvs.srv import Trigger
-
-    from hasel_interfaces.msg import OutputStatus, VoltageCommand
-    from hasel_ros import names, qos
+    from hasel_ros import names
 
     port = _free_port()
     emu, log = _emulator(tmp_path, port, 0)
@@ -354,38 +367,17 @@ def test_driver_rides_through_one_late_daq_answer(tmp_path, ros_domain, launch):
     driver.wait_for_line("DAQ link up", timeout=30)
     try:
         with ros_context(ros_domain) as ctx:
-            node = rclpy.create_node("ride_through", context=ctx)
-            ex = SingleThreadedExecutor(context=ctx)
-            ex.add_node(node)
-            pub = node.create_publisher(VoltageCommand, names.VOLTAGE_COMMAND, 10)
-            st: list = []
-            node.create_subscription(OutputStatus, names.OUTPUT_STATUS, st.append,
-                                     qos.OUTPUT_STATUS.sub)
-
-            def stream(seconds, volts=2000.0):
-                end = time.monotonic() + seconds
-                while time.monotonic() < end:
-                    m = VoltageCommand()
-                    m.header.stamp = node.get_clock().now().to_msg()
-                    m.voltage_v = volts
-                    pub.publish(m)
-                    ex.spin_once(timeout_sec=0.005)
-
-            deadline = time.monotonic() + 30
-            while not (st and pub.get_subscription_count() > 0):
-                assert time.monotonic() < deadline, "driver not discovered"
-                ex.spin_once(timeout_sec=0.05)
-            assert call_service(node, ex, Trigger, names.absolute(names.OUTPUT_ARM),
-                                Trigger.Request(), 15.0).success
-            deadline = time.monotonic() + 30
-            while not (_writes(log) and _writes(log)[-1][1] == 2000.0):
-                assert time.monotonic() < deadline, "2 kV never reached the DAC"
-                stream(0.02)
+            c = _Commander(ctx, "ride_through")
+            st = c.st
+            c.until(lambda: st and c.pub.get_subscription_count() > 0, "driver discovered")
+            assert c.trigger(names.absolute(names.OUTPUT_ARM)).success
+            c.until(lambda: _writes(log) and _writes(log)[-1][1] == 2000.0,
+                    "2 kV never reached the DAC", volts=2000.0)
             t_late = time.monotonic()
             for _ in range(3):            # three single late answers, 0.4 s apart
                 emu.stdin.write(b"delay 0.03 0.13\n")
                 emu.stdin.flush()
-                stream(0.4)
+                c.stream(2000.0, 0.4)
             assert driver.poll() is None and st[-1].armed and not st[-1].fault, \
                 st[-1].fault_reason + driver.output()
             assert "DAQ answer late" in driver.output()
@@ -394,13 +386,9 @@ def test_driver_rides_through_one_late_daq_answer(tmp_path, ros_domain, launch):
             # late for a whole second: every retry is late as well -> a lost link
             emu.stdin.write(b"delay 1.0 0.13\n")
             emu.stdin.flush()
-            stream(1.5)
+            c.stream(2000.0, 1.5)
             assert st[-1].fault and "backend" in st[-1].fault_reason
-            node.destroy_node()
+            c.node.destroy_node()
     finally:
         driver.stop()
-        emu.send_signal(signal.SIGINT)
-        try:
-            emu.wait(15)
-        except subprocess.TimeoutExpired:
-            emu.kill()
+        _stop_emulator(emu)
